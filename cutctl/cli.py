@@ -22,7 +22,7 @@ EXIT_REFUSED = 3
 # (module, registered commands) in the order of the data flow.
 COMMAND_MODULES = (
     "cutctl.skill.command",  # learn, generate, plot-behaviour
-    "cutctl.sim.command",  # execute
+    "cutctl.execute.command",  # execute
     "cutctl.forces.command",  # features
     "cutctl.optimise.command",  # bo, sweep
 )

@@ -22,15 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
+from cutctl.execute.outputs import write_outputs
+from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory, plan_motion
 from cutctl.ik import make_backend, track_pose_trajectory
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.report.errors import pose_errors
 from cutctl.robot.limits import CONTROL_PERIOD_S
 from cutctl.robot.panda import load_panda_model
-from cutctl.sim.execute import ExecuteOptions, execute_trajectory, plan_motion
+from cutctl.robot.scene import build_scene
 from cutctl.sim.loop import LOOP_PARTS
-from cutctl.sim.outputs import write_outputs
-from cutctl.sim.scene import build_scene
 from cutctl.spatial import quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
 

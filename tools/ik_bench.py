@@ -42,7 +42,7 @@ from cutctl.ik.synthetic import excision_arc
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.robot.limits import CONTROL_PERIOD_S
 from cutctl.robot.panda import PandaModel, load_panda_model
-from cutctl.sim.scene import Scene, build_scene
+from cutctl.robot.scene import Scene, build_scene
 from cutctl.spatial import FloatArray, matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
 

@@ -24,9 +24,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from cutctl.ik import make_backend, track_pose_trajectory
+from cutctl.robot.execution import JointReference
 from cutctl.robot.panda import load_panda_model
-from cutctl.sim.loop import JointReference, simulate
-from cutctl.sim.scene import build_scene
+from cutctl.robot.scene import build_scene
+from cutctl.sim.loop import simulate
 from cutctl.sim.tissue.config import load_tissue_model
 from cutctl.sim.tissue.drive import Sawing, motion_from_poses, straight_cut
 from cutctl.skill.blends import smoothstep7

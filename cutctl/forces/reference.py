@@ -25,8 +25,9 @@ from numpy.typing import NDArray
 
 from cutctl.errors import ConfigError
 from cutctl.files import load_npz
-from cutctl.forces.features import FEATURE_NAMES, MODEL_FEATURES, fit_profiles
+from cutctl.forces.feature_names import FEATURE_NAMES, MODEL_FEATURES
 from cutctl.forces.hmm import HmmFit
+from cutctl.forces.model_fit import fit_profiles
 from cutctl.forces.settings import ForceModelSettings, default_settings
 from cutctl.paths import HUMAN_EXCISIONS_PATH
 

@@ -33,7 +33,7 @@ from cutctl.spatial import FloatArray
 
 if TYPE_CHECKING:
     from cutctl.robot.panda import PandaModel
-    from cutctl.sim.scene import Scene
+    from cutctl.robot.scene import Scene
 
 BACKEND_NAMES = ("pinocchio", "mink")
 SOLVER_NAMES = ("daqp", "osqp")
@@ -189,7 +189,7 @@ def make_backend(name: str, panda: PandaModel | None = None, scene: Scene | None
         name: "pinocchio" (Pinocchio kinematics + direct QP; ``settings.solver`` picks
             daqp or osqp) or "mink" (mink on the MuJoCo scene).
         panda: Pinocchio model (default: :func:`cutctl.robot.panda.load_panda_model`).
-        scene: MuJoCo scene, for "mink" (default: :func:`cutctl.sim.scene.build_scene`).
+        scene: MuJoCo scene, for "mink" (default: :func:`cutctl.robot.scene.build_scene`).
         settings: Tuning (default: :class:`IKSettings`).
 
     Raises:
@@ -205,7 +205,7 @@ def make_backend(name: str, panda: PandaModel | None = None, scene: Scene | None
         from cutctl.ik.pinocchio_qp import PinocchioQPBackend
         return PinocchioQPBackend(panda, settings)
     if scene is None:
-        from cutctl.sim.scene import build_scene
+        from cutctl.robot.scene import build_scene
         scene = build_scene()
     from cutctl.ik.mink_backend import MinkBackend
     return MinkBackend(scene, panda, settings)

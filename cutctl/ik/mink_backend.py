@@ -34,7 +34,7 @@ from cutctl.errors import InputError, SolverError
 from cutctl.ik.base import IKSettings, PoseTarget, check_configuration
 from cutctl.robot.limits import ARM_JOINT_NAMES
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import BLADE_SITE, Scene
+from cutctl.robot.scene import BLADE_SITE, Scene
 from cutctl.spatial import FloatArray
 
 # daqp's default primal tolerance (1e-6) would let inactive limits be violated by up to

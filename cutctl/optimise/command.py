@@ -30,7 +30,7 @@ from cutctl.optimise.trial import TrialSettings, objective_evaluator
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
-CHAIN_MODULES = ("cutctl.skill.generate", "cutctl.sim.execute", "cutctl.forces.features")
+CHAIN_MODULES = ("cutctl.skill.generate", "cutctl.execute.pipeline", "cutctl.forces.features")
 
 
 def register(subparsers: Any) -> None:

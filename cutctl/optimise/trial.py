@@ -35,7 +35,7 @@ class TrialSettings:
     Attributes:
         model: Behaviour-model JSON file (None: the shipped model).
         nominal: Nominal traj.npz (None: the generator's nominal excision).
-        execute_options: Keyword arguments of ``cutctl.sim.execute.ExecuteOptions``
+        execute_options: Keyword arguments of ``cutctl.execute.pipeline.ExecuteOptions``
             (empty: its defaults).
     """
 
@@ -91,8 +91,8 @@ def run_trial(rho: float, seed: int, settings: TrialSettings) -> TrialResult:
     Returns:
         The trial's result; failed trials carry their reason.
     """
+    from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
     from cutctl.forces.features import features_from_log
-    from cutctl.sim.execute import ExecuteOptions, execute_trajectory
     from cutctl.skill.generate import generate_trajectory
 
     start = time.perf_counter()

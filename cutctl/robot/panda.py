@@ -1,6 +1,6 @@
 """Pinocchio model of the Panda with the scalpel, from example-robot-data's URDF.
 
-The same URDF is compiled by MuJoCo in :mod:`cutctl.sim.scene`, so both see the
+The same URDF is compiled by MuJoCo in :mod:`cutctl.robot.scene`, so both see the
 same kinematics. The fingers are locked (removed) and the scalpel is appended
 to joint 7: its inertia, and a ``blade`` operational frame at the blade tip.
 """

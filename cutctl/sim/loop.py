@@ -22,50 +22,21 @@ M(q), which includes the scalpel: 41 g at < 2 m/s^2, under 0.1 N.)
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from cutctl.robot.execution import ExecutionRecord, JointReference
+from cutctl.robot.scene import Scene
 from cutctl.sim.controller import ImpedanceGains, JointImpedanceController
-from cutctl.sim.scene import Scene
 from cutctl.sim.tissue.base import BladeState, TissueModel
 from cutctl.spatial import FloatArray
 
 LOOP_PARTS = ("control", "tissue", "mj_step", "logging")
 
 
-@dataclass(frozen=True)
-class JointReference:
-    """Joint reference at the control rate (from the differential IK)."""
-
-    t: FloatArray  # (M,) [s]
-    q: FloatArray  # (M, 7) [rad]
-    qd: FloatArray  # (M, 7) [rad/s]
-    qdd: FloatArray  # (M, 7) [rad/s^2]
-
-
-@dataclass
-class SimulationRecord:
-    """Everything the loop logged, sample k at t_k (state before the step)."""
-
-    t: FloatArray
-    q: FloatArray
-    qd: FloatArray
-    tau: FloatArray
-    pose_sim: FloatArray  # (M, 7) blade tip in phantom frame, xyz + wxyz
-    force: FloatArray  # (M, 3) [N] external load at the mount, blade frame
-    torque: FloatArray  # (M, 3) [N m]
-    tissue_force: FloatArray  # (M, 3) [N] wrench the tissue model returned (phantom frame)
-    in_tissue: np.ndarray  # (M,) bool
-    tau_initial: FloatArray  # (7,) torque held before the first tick
-    torque_saturated: bool
-    part_ns: dict[str, np.ndarray] = field(default_factory=dict)  # per-tick cost of each part
-    wall_s: float = 0.0
-
-
 def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
-             gains: ImpedanceGains | None = None, progress: bool = False) -> SimulationRecord:
+             gains: ImpedanceGains | None = None, progress: bool = False) -> ExecutionRecord:
     """Run the closed loop over the whole reference and log it.
 
     Args:
@@ -169,11 +140,11 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     wall_s = time.perf_counter() - wall_start
     if bar is not None:
         bar.close()
-    return SimulationRecord(t=reference.t.copy(), q=log_q, qd=log_qd, tau=log_tau,
-                            pose_sim=log_pose, force=log_force, torque=log_torque,
-                            tissue_force=log_tissue, in_tissue=log_in,
-                            tau_initial=tau_initial, torque_saturated=controller.saturated,
-                            part_ns=part_ns, wall_s=wall_s)
+    return ExecutionRecord(t=reference.t.copy(), q=log_q, qd=log_qd, tau=log_tau,
+                           pose_sim=log_pose, force=log_force, torque=log_torque,
+                           in_tissue=log_in, tau_initial=tau_initial,
+                           torque_saturated=controller.saturated, wall_s=wall_s,
+                           part_ns=part_ns, extra={"tissue_force": log_tissue})
 
 
 def cross3(a: FloatArray, b: FloatArray) -> FloatArray:

@@ -11,7 +11,7 @@ from cutctl.ik.base import IKSettings, make_backend
 from cutctl.ik.synthetic import PoseSamples, excision_arc
 from cutctl.ik.track import IKTrackingResult, solve_static_ik, track_pose_trajectory
 from cutctl.robot.panda import PandaModel, load_panda_model
-from cutctl.sim.scene import Scene, build_scene
+from cutctl.robot.scene import Scene, build_scene
 
 BACKEND_VARIANTS = {
     "pinocchio-daqp": ("pinocchio", "daqp"),

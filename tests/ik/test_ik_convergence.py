@@ -11,7 +11,7 @@ from pinocchio import exp3
 from cutctl.ik.base import IKSettings, PoseTarget, make_backend
 from cutctl.ik.track import solve_static_ik
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import Scene, blade_pose_world
+from cutctl.robot.scene import Scene, blade_pose_world
 from cutctl.spatial import rotation_angle_between
 
 

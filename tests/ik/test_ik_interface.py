@@ -12,7 +12,7 @@ from cutctl.ik.base import IKBackend, IKSettings, PoseTarget, make_backend
 from cutctl.ik.synthetic import PoseSamples, excision_arc
 from cutctl.ik.track import track_pose_trajectory
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import Scene
+from cutctl.robot.scene import Scene
 
 
 @pytest.mark.parametrize("bad", [

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import Scene
+from cutctl.robot.scene import Scene
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from cutctl.ik.base import IKBackend, IKSettings, PoseTarget, make_backend
 from cutctl.ik.track import track_pose_trajectory
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import Scene
+from cutctl.robot.scene import Scene
 
 MARGIN = 0.05  # [rad], the default
 TINY = 1e-9

@@ -13,7 +13,7 @@ import pytest
 from cutctl.ik.synthetic import PoseSamples
 from cutctl.ik.track import IKTrackingResult
 from cutctl.robot.panda import PandaModel
-from cutctl.sim.scene import Scene, blade_pose_world
+from cutctl.robot.scene import Scene, blade_pose_world
 from cutctl.spatial import quaternion_to_matrix, rotation_angle_between
 
 TrackArc = Callable[..., IKTrackingResult]

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cutctl.execute.pipeline import ExecutionResult, execute_trajectory
 from cutctl.forces.features import features_from_log
 from cutctl.robot.limits import PANDA_JOINT_LIMITS as LIMITS
-from cutctl.sim.execute import ExecutionResult, execute_trajectory
 from cutctl.skill.generate import generate_trajectory
 
 SEEDS = (0, 1, 2)

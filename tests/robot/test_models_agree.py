@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from cutctl.robot.panda import load_panda_model
-from cutctl.sim.scene import build_scene
+from cutctl.robot.scene import build_scene
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cutctl.robot.execution import JointReference
 from cutctl.robot.panda import load_panda_model
+from cutctl.robot.scene import build_scene
 from cutctl.sim.controller import ImpedanceGains
-from cutctl.sim.loop import JointReference, cross3, simulate
-from cutctl.sim.scene import build_scene
+from cutctl.sim.loop import cross3, simulate
 from cutctl.sim.tissue.base import BladeState, TissueWrench
 from cutctl.spatial import quaternion_to_matrix
 

@@ -235,7 +235,9 @@ def test_model_ar_terms_are_stationary_over_the_range() -> None:
 def test_shipped_example_is_rho_5_5_seed_0() -> None:
     example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
     assert example.rho == 5.5 and example.seed == 0
-    assert np.array_equal(example.position, generate_trajectory(5.5, seed=0).position)
+    # Bit-for-bit only on the numpy that made it; 1e-12 m covers BLAS and libm rounding.
+    assert np.allclose(example.position, generate_trajectory(5.5, seed=0).position,
+                       rtol=0.0, atol=1e-12)
 
 
 def test_rho_outside_the_models_label_range_warns_but_generates(

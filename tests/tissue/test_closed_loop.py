@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cutctl.sim.execute import ExecutionResult, execute_trajectory
+from cutctl.execute.pipeline import ExecutionResult, execute_trajectory
 from cutctl.trajectory import Trajectory, load_trajectory
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "trajectories" / "example.npz"

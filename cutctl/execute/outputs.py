@@ -9,7 +9,7 @@ from cutctl.files import save_json_atomic, save_npz_atomic
 from cutctl.report.plots import PLOT_FILES
 
 if TYPE_CHECKING:
-    from cutctl.sim.execute import ExecutionResult
+    from cutctl.execute.pipeline import ExecutionResult
 
 LOG_KEYS = ("t", "q", "qd", "q_ref", "qd_ref", "tau", "pose_cmd", "pose_ik", "pose_sim",
             "force", "torque", "in_tissue", "phase")

@@ -56,10 +56,10 @@ def run_execute(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise InputError(f"--out {args.out}: cannot write there ({exc.strerror})") from exc
 
+    from cutctl.execute.outputs import write_outputs
+    from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
     from cutctl.motion import TaskLimits
     from cutctl.report.summary import summarise_execution
-    from cutctl.sim.execute import ExecuteOptions, execute_trajectory
-    from cutctl.sim.outputs import write_outputs
 
     limits = TaskLimits()
     if args.cut_speed is not None:

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from cutctl.cli import main
+from cutctl.execute.outputs import LOG_KEYS
+from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
 from cutctl.robot.limits import PANDA_JOINT_LIMITS as LIMITS
-from cutctl.sim.execute import ExecuteOptions, ExecutionResult, execute_trajectory
-from cutctl.sim.outputs import LOG_KEYS
 from cutctl.skill.nominal import nominal_excision
 from cutctl.spatial import euler_to_quaternion, quaternion_to_euler
 from cutctl.trajectory import Trajectory, save_trajectory
@@ -203,7 +203,7 @@ def test_bad_file_exit_2_and_nothing_written(tmp_path: Path, content: bytes | No
 
 def test_reference_chatter_is_caught_by_the_limit_check(monkeypatch: pytest.MonkeyPatch) -> None:
     """Sample-to-sample chatter in q_ref must be refused even if central differences hide it."""
-    import cutctl.sim.execute as execute_module
+    import cutctl.execute.pipeline as execute_module
 
     real_track = execute_module.track_pose_trajectory
 
@@ -232,7 +232,7 @@ def test_spline_overshoot_through_the_floor_is_refused_on_the_plan() -> None:
 
 
 def test_timing_refusal_is_a_failed_report(monkeypatch: pytest.MonkeyPatch) -> None:
-    import cutctl.sim.execute as execute_module
+    import cutctl.execute.pipeline as execute_module
     from cutctl.errors import LimitViolation
 
     def refuse(*args, **kwargs):  # type: ignore[no-untyped-def]

@@ -1,9 +1,12 @@
-"""Faithful execution of a blade trajectory: plan -> IK -> limit checks -> simulate -> report.
+"""Faithful execution of a blade trajectory: plan -> IK -> checks -> executor -> report.
 
 ``execute_trajectory`` is the whole ``cutctl execute`` pipeline without file
-output (``cutctl.sim.outputs`` writes it); the optimiser calls it directly.
-It never raises for an unsafe trajectory: the result has ``ok = False`` and a
-report with ``"status": "failed"`` and the reason (time, joint or axis).
+output (``cutctl.execute.outputs`` writes it); the optimiser calls it directly.
+Every check is made before anything moves; the joint reference then goes to an
+executor (:mod:`cutctl.execute.executor`): the MuJoCo simulation by default, or a
+Franka over the FCI. It never raises for an unsafe trajectory: the result has
+``ok = False`` and a report with ``"status": "failed"`` and the reason (time,
+joint or axis).
 """
 
 from __future__ import annotations
@@ -15,16 +18,16 @@ from typing import Any
 import numpy as np
 
 from cutctl.errors import ExecutionRefused, LimitViolation, UnreachableError
+from cutctl.execute.executor import Executor
 from cutctl.ik import IKSettings, make_backend, track_pose_trajectory
 from cutctl.motion import TaskLimits, TimedTrajectory, time_excision
 from cutctl.report.errors import error_stats, pose_errors
 from cutctl.robot.checks import LimitCheck, check_joint_motion, check_torques
+from cutctl.robot.execution import ExecutionRecord, JointReference
 from cutctl.robot.limits import CONTROL_PERIOD_S, JointLimits
 from cutctl.robot.panda import PandaModel, load_panda_model
+from cutctl.robot.scene import Scene, build_scene
 from cutctl.sim.controller import ImpedanceGains
-from cutctl.sim.loop import LOOP_PARTS, JointReference, SimulationRecord, simulate
-from cutctl.sim.scene import Scene, build_scene
-from cutctl.sim.tissue.config import load_tissue_model
 from cutctl.spatial import FloatArray, matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import Trajectory
 
@@ -190,8 +193,17 @@ def _raise_on_violation(check: LimitCheck, what: str) -> None:
 
 def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = None,
                        panda: PandaModel | None = None,
-                       scene: Scene | None = None) -> ExecutionResult:
-    """Plan, solve IK for, check and simulate ``trajectory`` (phantom frame).
+                       scene: Scene | None = None,
+                       executor: Executor | None = None) -> ExecutionResult:
+    """Plan, solve IK for, check and execute ``trajectory`` (phantom frame).
+
+    Args:
+        trajectory: Blade pose trajectory in the phantom frame.
+        options: Execution options.
+        panda: Pinocchio model (default: the cached Panda).
+        scene: MuJoCo scene (default: built from ``robots/``).
+        executor: Who executes the checked reference (default: the MuJoCo simulation
+            with ``options.tissue`` and ``options.gains``).
 
     Returns:
         The result; ``ok`` is False (and ``report["status"] == "failed"``) when the
@@ -260,13 +272,24 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         report["timing"] = {"stages": stage_s}
         return ExecutionResult(False, _refusal_report(report, refused), log, timed)
 
-    # 3. Simulation under torque control, blade in tissue.
-    tissue = load_tissue_model(options.tissue)
+    # 3. Execution: simulation under torque control with the blade in the tissue, or a
+    #    real robot.
+    if executor is None:
+        from cutctl.sim.executor import SimExecutor
+
+        executor = SimExecutor(scene, tissue=options.tissue, gains=options.gains)
     reference = JointReference(t, ik.q_ref, ik.qd_ref, ik.qdd_ref)
-    record = simulate(scene, reference, tissue, options.gains, progress=options.progress)
-    stage_s["sim_s"] = record.wall_s
-    report.update(_simulation_sections(record, pose_cmd, options))
-    sim_check = check_joint_motion(t, record.q, record.qd, source="simulation",
+    try:
+        record = executor.run(reference, progress=options.progress)
+    except ExecutionRefused as refused:
+        stage_s["total_s"] = time.perf_counter() - wall_start
+        report["timing"] = {"stages": stage_s}
+        report["executor"] = executor.name
+        return ExecutionResult(False, _refusal_report(report, refused), log, timed)
+    stage_s["sim_s"] = record.wall_s  # the executor's own run (simulated or real)
+    report["executor"] = executor.name
+    report.update(_execution_sections(record, pose_cmd))
+    sim_check = check_joint_motion(t, record.q, record.qd, source=f"{executor.name} execution",
                                    limits=panda.limits, derivatives=("velocity",))
     torque_check = check_torques(t, record.tau, record.tau_initial, limits=panda.limits)
     limits = reference_check.merge(torque_check).merge(sim_check)
@@ -278,7 +301,7 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     if not ok:
         violations = limits.violations
         report["status"] = "failed"
-        report["error"] = ("the simulated execution broke a Franka limit: "
+        report["error"] = (f"the {executor.name} execution broke a Franka limit: "
                            + (min(violations, key=lambda v: v.time_s).describe() if violations
                               else "commanded torque saturated"))
     stage_s["total_s"] = time.perf_counter() - wall_start
@@ -287,14 +310,13 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         "sim_s": sim_duration, "wall_s": record.wall_s,
         "realtime_factor": sim_duration / record.wall_s if record.wall_s > 0 else 0.0,
         "stages": stage_s,
-        "loop_us_per_tick": {part: float(np.median(record.part_ns[part]) / 1e3)
-                             for part in LOOP_PARTS},
+        "loop_us_per_tick": {part: float(np.median(ns) / 1e3)
+                             for part, ns in record.part_ns.items()},
     }
     return ExecutionResult(ok, report, log, timed)
 
 
-def _simulation_sections(record: SimulationRecord, pose_cmd: FloatArray,
-                         options: ExecuteOptions) -> dict[str, Any]:
+def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[str, Any]:
     pose_sim = record.pose_sim.copy()
     pose_sim[:, 3:] = _continuous(pose_sim[:, 3:], pose_cmd[:, 3:])
     record.pose_sim = pose_sim
@@ -305,12 +327,7 @@ def _simulation_sections(record: SimulationRecord, pose_cmd: FloatArray,
     execution = error_stats(errors)
     execution["free_space"] = error_stats(errors, ~in_tissue)
     execution["in_tissue"] = error_stats(errors, in_tissue)
-    execution["controller"] = {"type": "joint impedance + inverse dynamics",
-                               "bandwidth_hz": options.gains.bandwidth_hz,
-                               "damping_ratio": options.gains.damping_ratio,
-                               "measured_load_feedforward":
-                                   options.gains.measured_load_feedforward,
-                               "torque_saturated": record.torque_saturated}
+    execution.update({k: v for k, v in record.report.items() if k != "tissue_model"})
     force = {
         "peak_N": float(magnitude.max()) if magnitude.size else 0.0,
         "mean_N": float(magnitude[in_tissue].mean()) if in_tissue.any() else 0.0,
@@ -318,6 +335,6 @@ def _simulation_sections(record: SimulationRecord, pose_cmd: FloatArray,
             "peak_N": float(cutting.max()) if cutting.size else 0.0,
             "mean_N": float(cutting[in_tissue].mean()) if in_tissue.any() else 0.0},
         "in_tissue_s": float(in_tissue.sum() * CONTROL_PERIOD_S),
-        "tissue_model": options.tissue,
+        "tissue_model": record.report.get("tissue_model"),
     }
     return {"execution": execution, "force": force}

@@ -1,0 +1,1 @@
+"""The execution pipeline: plan -> IK -> checks -> executor (sim | fci) -> report."""
