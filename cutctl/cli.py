@@ -1,9 +1,10 @@
 """The ``cutctl`` command line.
 
 Each sub-command lives next to the code it drives, in a ``command.py`` module
-that exposes ``register(subparsers)``; this file only wires them together and
-maps errors to exit codes (DESIGN.md): 0 success, 2 bad input or usage
-(``cutctl: error: ...``, no traceback), 3 not executable safely.
+that exposes ``register(subparsers)``; this file only lists them (``COMMANDS``),
+imports the one module the command line asks for, and maps errors to exit codes
+(DESIGN.md): 0 success, 2 bad input or usage (``cutctl: error: ...``, no
+traceback), 3 not executable safely.
 """
 
 from __future__ import annotations
@@ -19,13 +20,18 @@ EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_REFUSED = 3
 
-# (module, registered commands) in the order of the data flow.
-COMMAND_MODULES = (
-    "cutctl.skill.command",  # learn, generate, plot-behaviour
-    "cutctl.execute.command",  # execute
-    "cutctl.forces.command",  # features
-    "cutctl.optimise.command",  # bo, sweep
-)
+# Every sub-command: name -> (module that registers it, one-line help). Only the module
+# of the command being run is imported (start-up cost); the others appear in --help by
+# name and help line alone. A module's ``register(subparsers)`` adds its commands.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "learn": ("cutctl.skill.command", "learn the behaviour model T from demonstrations"),
+    "generate": ("cutctl.skill.command", "generate a blade trajectory for a given rho"),
+    "plot-behaviour": ("cutctl.skill.command", "plot a behaviour model's coupling and samples"),
+    "execute": ("cutctl.execute.command", "execute a blade trajectory (simulation or a Franka)"),
+    "features": ("cutctl.forces.command", "force features of an execution log (model F)"),
+    "bo": ("cutctl.optimise.command", "Bayesian optimisation of rho for a force objective"),
+    "sweep": ("cutctl.optimise.command", "execute and score a grid of rho x seeds"),
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,30 +41,48 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(message)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the top-level parser with every available sub-command."""
+def _requested_command(argv: Sequence[str]) -> str | None:
+    """The sub-command named on the command line (first token naming one), if any."""
+    for token in argv:
+        if token in COMMANDS:
+            return token
+        if not token.startswith("-"):
+            return None
+    return None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """Build the top-level parser.
+
+    Args:
+        argv: The arguments about to be parsed. The module of the sub-command they
+            name is imported and registers its full parser; every other command is
+            listed by name and help line only. None registers every command fully.
+    """
     parser = _Parser(prog="cutctl", description=(
         "Robotic elliptical skin excisions with human-like tool-tissue interactions on a "
-        "simulated Franka Panda: learn and generate behaviours, execute them faithfully, "
-        "characterise the forces, optimise the technique. Exit codes: 0 ok, 2 bad input, "
-        "3 not executable safely."))
+        "simulated or real Franka Panda: learn and generate behaviours, execute them "
+        "faithfully, characterise the forces, optimise the technique. Exit codes: 0 ok, "
+        "2 bad input, 3 not executable safely."))
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND",
                                        parser_class=_Parser)
-    for module_name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue  # sub-command not built yet
-            raise
-        module.register(subparsers)
+    wanted = None if argv is None else _requested_command(argv)
+    modules = ({module for module, _ in COMMANDS.values()} if argv is None
+               else {COMMANDS[wanted][0]} if wanted else set())
+    for module_name in sorted(modules):
+        importlib.import_module(module_name).register(subparsers)
+    registered = set(subparsers.choices)
+    for name, (_, help_line) in COMMANDS.items():
+        if name not in registered:
+            subparsers.add_parser(name, help=help_line, add_help=False)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cutctl`` console script; returns the exit code."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        parser = build_parser(argv)
         args = parser.parse_args(argv)
         if getattr(args, "func", None) is None:
             parser.print_help()
