@@ -112,8 +112,9 @@ def test_shipped_demos_are_reproducible() -> None:
         assert demo.label is not None
         shipped = load_trajectory(TRAJECTORIES_DIR / "demos" / f"demo_{round(demo.label):02d}.npz",
                                   require_label=True)
-        assert np.array_equal(shipped.position, demo.position)
-        assert np.array_equal(shipped.quaternion, demo.quaternion)
+        # Bit-for-bit only on the numpy that made them; 1e-12 covers BLAS and libm rounding.
+        np.testing.assert_allclose(shipped.position, demo.position, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(shipped.quaternion, demo.quaternion, rtol=0.0, atol=1e-12)
         assert shipped.label == demo.label
 
 
