@@ -1,0 +1,33 @@
+"""Build hook: ship the top-level ``robots/`` and ``trajectories/`` in the wheel.
+
+The folders stay at the top of the repository as the sources (the project's
+layout); a regular build copies them into ``cutctl/assets/`` of the wheel, where
+:func:`cutctl.paths.asset_dir` finds them with importlib.resources. An editable
+install reads the checkout's folders directly, so nothing is copied there.
+Everything else is in pyproject.toml.
+"""
+
+import shutil
+from pathlib import Path
+
+from setuptools import setup
+from setuptools.command.build_py import build_py
+
+ROOT = Path(__file__).resolve().parent
+ASSET_DIRS = ("robots", "trajectories")
+
+
+class BuildPyWithAssets(build_py):
+    """build_py that also copies the asset folders into the built package."""
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):
+            return
+        target = Path(self.build_lib) / "cutctl" / "assets"
+        for name in ASSET_DIRS:
+            shutil.copytree(ROOT / name, target / name, dirs_exist_ok=True,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+
+
+setup(cmdclass={"build_py": BuildPyWithAssets})
