@@ -13,29 +13,54 @@ if TYPE_CHECKING:
 
 LOG_KEYS = ("t", "q", "qd", "q_ref", "qd_ref", "tau", "pose_cmd", "pose_ik", "pose_sim",
             "force", "torque", "in_tissue", "phase")
+# What a run refused after the IK (tolerance or a limit on q_ref) still writes: the IK part.
+IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
+# Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
+# reach_margin [m], joint_limit_margin [rad].
+MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
+
+
+def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
+    """Where the plots mark a refusal: its time, the divergence onset and the cause."""
+    if report.get("status") != "failed":
+        return None
+    details = report.get("error_details") or {}
+    time_s = details.get("time_s")
+    if time_s is None:
+        violations = details.get("violations") or []
+        time_s = min((v["time_s"] for v in violations), default=None)
+    if time_s is None:
+        return None
+    diagnosis = report.get("diagnosis") or {}
+    return {"time_s": float(time_s), "onset_s": details.get("divergence_onset_s"),
+            "label": diagnosis.get("cause", "refused").replace("_", " ")}
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True) -> list[Path]:
-    """Write the log (if the robot moved), the plots and the report into ``out_dir``.
+    """Write the log, the plots and the report into ``out_dir``.
 
-    Each file is written under a temporary name and renamed, so a reader never
-    sees a half-written file; report.json is written last.
+    A run refused after its IK (or a dry run) writes the IK part of the log
+    (``IK_LOG_KEYS`` and the margins, no simulated keys) and the plots drawn from it,
+    with the refusal marked; one refused before the IK writes no log. A file of an
+    earlier run that this one does not rewrite is removed, so nothing stale sits beside
+    the new report. Each file is written under a temporary name and renamed, so a
+    reader never sees a half-written file; report.json is written last.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    if "q" not in result.log:
-        # Refused before simulating: no log, and none of an earlier run left beside the
-        # new report to be mistaken for this one's.
-        for stale in (out_dir / "log.npz", *(out_dir / name for name in PLOT_FILES)):
-            stale.unlink(missing_ok=True)
-    else:
-        save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in LOG_KEYS
+    if "q_ref" in result.log:
+        keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
+        save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
                                               if k in result.log})
         written.append(out_dir / "log.npz")
         if plots:
             from cutctl.report.plots import plot_execution
 
-            written.extend(plot_execution(result.log, out_dir))
+            written.extend(plot_execution(result.log, out_dir,
+                                          refusal=refusal_marks(result.report)))
+    for stale in (out_dir / "log.npz", *(out_dir / name for name in PLOT_FILES)):
+        if stale not in written:
+            stale.unlink(missing_ok=True)
     save_json_atomic(out_dir / "report.json", result.report)
     written.append(out_dir / "report.json")
     return written

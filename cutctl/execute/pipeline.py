@@ -12,19 +12,19 @@ joint or axis).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from cutctl.errors import ExecutionRefused, LimitViolation, UnreachableError
+from cutctl.errors import ExecutionFault, ExecutionRefused, LimitViolation, UnreachableError
 from cutctl.execute.executor import Executor
 from cutctl.ik import IKSettings, make_backend, track_pose_trajectory
 from cutctl.motion import TaskLimits, TimedTrajectory, time_excision
 from cutctl.report.errors import error_stats, pose_errors
 from cutctl.robot.checks import LimitCheck, check_joint_motion, check_torques
 from cutctl.robot.execution import ExecutionRecord, JointReference
-from cutctl.robot.limits import CONTROL_PERIOD_S, JointLimits
+from cutctl.robot.limits import CONTROL_PERIOD_S, JointLimits, joint_limits_for
 from cutctl.robot.panda import PandaModel, load_panda_model
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.sim.controller import ImpedanceGains
@@ -45,6 +45,8 @@ class ExecuteOptions:
         ik_position_tolerance_m: Refuse if the IK blade position error exceeds it [m].
         ik_orientation_tolerance_rad: Refuse if the IK orientation error exceeds it [rad].
         progress: Show a progress bar while simulating.
+        robot_model: Whose joint limits every check uses: "panda" or "fr3" (same
+            kinematics; the FR3 has its own limits, DESIGN.md).
     """
 
     ik_backend: str = "pinocchio"
@@ -55,6 +57,7 @@ class ExecuteOptions:
     ik_position_tolerance_m: float = 1e-3  # [m]
     ik_orientation_tolerance_rad: float = float(np.radians(1.0))  # [rad]
     progress: bool = False
+    robot_model: str = "panda"
 
 
 @dataclass
@@ -119,13 +122,25 @@ def _joints_at_limits(q: FloatArray, limits: JointLimits, within: float = 0.12) 
     return [int(j) + 1 for j in np.flatnonzero(near)]
 
 
+DIVERGENCE_FRACTION = 0.05  # [-] the IK error "leaves its usual level" above this x tolerance
+
+
 def _check_ik_errors(t: FloatArray, position_error: FloatArray, orientation_error: FloatArray,
-                     q_ref: FloatArray, limits: JointLimits, options: ExecuteOptions) -> None:
+                     q_ref: FloatArray, qd_ref: FloatArray, panda: PandaModel,
+                     options: ExecuteOptions) -> None:
     """Refuse at the first sample where the IK blade error leaves the tolerance.
 
     The message names the time, the axis (position or orientation), the error there
-    and its maximum, and the joints sitting at their limits then, the usual cause.
+    and its maximum, and the cause (:func:`cutctl.robot.reach.diagnose_unreachable`)
+    over the divergence: from the last sample before it whose error was under
+    ``DIVERGENCE_FRACTION`` of the tolerance to it. ``details["divergence_onset_s"]``
+    is the earlier of that sample and the start of the approach to the cause (its
+    margin under twice the threshold): limits broken from then on are consequences.
     """
+    from cutctl.robot.reach import diagnose_unreachable
+
+    velocity_scale = (options.ik_settings.velocity_scale if options.ik_settings is not None
+                      else 1.0)
     for axis, error, tolerance, scale, unit in (
             ("position", position_error, options.ik_position_tolerance_m, 1e3, "mm"),
             ("orientation", orientation_error, options.ik_orientation_tolerance_rad,
@@ -134,15 +149,39 @@ def _check_ik_errors(t: FloatArray, position_error: FloatArray, orientation_erro
         if not over.any():
             continue
         k = int(np.argmax(over))
-        blocked = _joints_at_limits(q_ref[k], limits)
-        cause = (f"joint(s) {', '.join(map(str, blocked))} at their limits" if blocked
-                 else "target out of reach")
+        calm = np.flatnonzero(error[:k] <= DIVERGENCE_FRACTION * tolerance)
+        onset = int(calm[-1]) + 1 if calm.size else 0
+        blocked = _joints_at_limits(q_ref[k], panda.limits)
+        diagnosis = diagnose_unreachable(panda, t, q_ref, qd_ref, onset, k, velocity_scale)
         raise UnreachableError(
             f"blade {axis} error {error[k] * scale:.3f} {unit} exceeds the IK tolerance "
             f"{tolerance * scale:.3f} {unit} at t = {t[k]:.3f} s (max {error.max() * scale:.3f}"
-            f" {unit}; {cause})",
+            f" {unit}; {diagnosis.message})",
             {"axis": axis, "time_s": float(t[k]), f"error_{unit}": float(error[k] * scale),
-             f"max_error_{unit}": float(error.max() * scale), "joints_at_limits": blocked})
+             f"max_error_{unit}": float(error.max() * scale), "joints_at_limits": blocked,
+             "divergence_onset_s": min(float(t[onset]), diagnosis.since_s or np.inf),
+             "diagnosis": diagnosis.to_json()})
+
+
+def _split_consequences(t: FloatArray, q_ref: FloatArray, full: LimitCheck, onset_s: float,
+                        limits: JointLimits) -> dict[str, Any]:
+    """The ``limits`` block of an IK refusal: what the reference did before the divergence.
+
+    ``violations`` and ``max_ratio`` cover the samples before ``onset_s`` (the IK still
+    tracking); whatever broke a limit from then on followed from the divergence and is
+    listed under ``consequences`` (with the whole reference's ratios), not as a cause.
+    """
+    before = int(np.searchsorted(t, onset_s))
+    tracked = (check_joint_motion(t[:before], q_ref[:before], source="q_ref", limits=limits)
+               if before >= 4 else LimitCheck())
+    block = tracked.to_json()
+    block["until_s"] = float(onset_s)
+    block["consequences"] = {
+        "after_s": float(onset_s),
+        "note": "limits broken after the IK diverged: consequences of the refusal's cause",
+        "violations": [v.to_json() for v in full.violations if v.time_s >= onset_s],
+        "max_ratio": {k: float(v) for k, v in full.max_ratio.items()}}
+    return block
 
 
 FLOOR_CLEARANCE_M = 0.0005  # [m] closest the blade tip may come to the phantom's floor
@@ -194,7 +233,8 @@ def _raise_on_violation(check: LimitCheck, what: str) -> None:
 def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = None,
                        panda: PandaModel | None = None,
                        scene: Scene | None = None,
-                       executor: Executor | None = None) -> ExecutionResult:
+                       executor: Executor | None = None,
+                       dry_run: bool = False) -> ExecutionResult:
     """Plan, solve IK for, check and execute ``trajectory`` (phantom frame).
 
     Args:
@@ -204,6 +244,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         scene: MuJoCo scene (default: built from ``robots/``).
         executor: Who executes the checked reference (default: the MuJoCo simulation
             with ``options.tissue`` and ``options.gains``).
+        dry_run: Stop after every check made before motion (``cutctl check``): the
+            result is ok when nothing was refused, and has no simulated log keys.
 
     Returns:
         The result; ``ok`` is False (and ``report["status"] == "failed"``) when the
@@ -213,10 +255,14 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     options = options or ExecuteOptions()
     wall_start = time.perf_counter()
     panda = panda or load_panda_model()
-    scene = scene or build_scene()
+    scene = scene or build_scene(config=panda.scene)
+    if panda.scene is not scene.config:  # the scene places the phantom and the home
+        panda = panda.with_scene(scene.config)
+    if panda.limits.robot_model != options.robot_model:  # the FR3: same model, own limits
+        panda = replace(panda, limits=joint_limits_for(options.robot_model))
     stage_s: dict[str, float] = {}
     report: dict[str, Any] = {
-        "status": "ok", "error": None,
+        "status": "ok", "error": None, "robot_model": options.robot_model,
         "trajectory": {"samples": len(trajectory), "duration_s": trajectory.duration,
                        "rho": trajectory.rho, "seed": trajectory.seed},
     }
@@ -240,15 +286,21 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
 
     # 2. Differential IK over the whole timed trajectory (world frame).
     t0 = time.perf_counter()
-    origin = scene.config.phantom_position
-    rotations = quaternion_to_matrix(timed.quaternion)
+    placement = scene.config  # phantom -> world: p_w = R p + o, R_w = R R_p (R = Rz(yaw))
+    rotations = placement.rotate_phantom_to_world(quaternion_to_matrix(timed.quaternion))
     backend = make_backend(options.ik_backend, panda=panda, scene=scene,
                            settings=options.ik_settings)
-    ik = track_pose_trajectory(backend, timed.position + origin, rotations,
-                               timed.linear_velocity, timed.angular_velocity,
-                               panda.q_home, CONTROL_PERIOD_S)
+    ik = track_pose_trajectory(backend, placement.transform_phantom_to_world(timed.position),
+                               rotations,
+                               placement.rotate_phantom_to_world(timed.linear_velocity),
+                               placement.rotate_phantom_to_world(timed.angular_velocity),
+                               panda.q_home, CONTROL_PERIOD_S, panda=panda)
     stage_s["ik_s"] = time.perf_counter() - t0
-    pose_ik = _pose_array(ik.pose_ik[:, :3] - origin, ik.pose_ik[:, 3:])
+    quat_ik = ik.pose_ik[:, 3:]
+    if placement.rotated:
+        quat_ik = matrix_to_quaternion(placement.rotate_world_to_phantom(
+            quaternion_to_matrix(quat_ik)))
+    pose_ik = _pose_array(placement.transform_world_to_phantom(ik.pose_ik[:, :3]), quat_ik)
     pose_ik[:, 3:] = _continuous(pose_ik[:, 3:], pose_cmd[:, 3:])
     ik_errors = pose_errors(pose_cmd, pose_ik)
     report["ik"] = {"backend": options.ik_backend, **error_stats(ik_errors),
@@ -258,19 +310,41 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
                                       options.ik_orientation_tolerance_rad))}}
     log.update(t=t, q_ref=ik.q_ref, qd_ref=ik.qd_ref, pose_cmd=pose_cmd, pose_ik=pose_ik,
                phase=timed.phase)
+    # Reach margins along the reference (every 10 ms; interpolated into the log).
+    t0 = time.perf_counter()
+    from cutctl.robot.reach import margin_profile
+
+    margins = margin_profile(panda, t, ik.q_ref)
+    report["margins"] = margins.summary()
+    log.update(margins.resampled(t))
+    stage_s["margins_s"] = time.perf_counter() - t0
+    report["scene"] = _scene_section(scene)
     # Limits on the commanded samples themselves, by backward differences as a real
     # Franka sees consecutive commands (the central differences in qd_ref/qdd_ref, the
     # controller's feedforward, are blind to sample-to-sample chatter).
     reference_check = check_joint_motion(t, ik.q_ref, source="q_ref", limits=panda.limits)
     report["limits"] = reference_check.to_json()
     try:
-        _check_ik_errors(t, ik_errors.position, ik_errors.orientation, ik.q_ref,
-                         panda.limits, options)
+        try:
+            _check_ik_errors(t, ik_errors.position, ik_errors.orientation, ik.q_ref,
+                             ik.qd_ref, panda, options)
+        except UnreachableError as unreachable:
+            # The first cause is the IK's; limits broken after it diverged followed from it.
+            report["diagnosis"] = unreachable.details["diagnosis"]
+            report["limits"] = _split_consequences(
+                t, ik.q_ref, reference_check, unreachable.details["divergence_onset_s"],
+                panda.limits)
+            raise
         _raise_on_violation(reference_check, "the joint reference q_ref")
     except ExecutionRefused as refused:
         stage_s["total_s"] = time.perf_counter() - wall_start
         report["timing"] = {"stages": stage_s}
         return ExecutionResult(False, _refusal_report(report, refused), log, timed)
+    if dry_run:
+        stage_s["total_s"] = time.perf_counter() - wall_start
+        report["executor"] = "none (dry run: nothing simulated or moved)"
+        report["timing"] = {"stages": stage_s}
+        return ExecutionResult(True, report, log, timed)
 
     # 3. Execution: simulation under torque control with the blade in the tissue, or a
     #    real robot.
@@ -285,6 +359,14 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         stage_s["total_s"] = time.perf_counter() - wall_start
         report["timing"] = {"stages": stage_s}
         report["executor"] = executor.name
+        partial = refused.record if isinstance(refused, ExecutionFault) else None
+        if isinstance(partial, ExecutionRecord) and len(partial.t) > 0:  # stopped mid-run
+            m = len(partial.t)
+            log.update({key: value[:m] for key, value in log.items()})
+            report.update(_execution_sections(partial, pose_cmd[:m]))
+            log.update(q=partial.q, qd=partial.qd, tau=partial.tau, pose_sim=partial.pose_sim,
+                       force=partial.force, torque=partial.torque,
+                       in_tissue=partial.in_tissue)
         return ExecutionResult(False, _refusal_report(report, refused), log, timed)
     stage_s["sim_s"] = record.wall_s  # the executor's own run (simulated or real)
     report["executor"] = executor.name
@@ -314,6 +396,14 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
                              for part, ns in record.part_ns.items()},
     }
     return ExecutionResult(ok, report, log, timed)
+
+
+def _scene_section(scene: Scene) -> dict[str, Any]:
+    """The report's ``scene``: which placement the run used."""
+    config = scene.config
+    return {"file": config.source, "phantom_position_m": config.phantom_position.tolist(),
+            "phantom_yaw_deg": float(np.degrees(config.phantom_yaw)),
+            "home_solved": config.home_solved}
 
 
 def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[str, Any]:

@@ -2,13 +2,17 @@
 
 Plots are drawn from every ``stride``-th sample (default: 20 ms) so that a 20 s
 run renders in well under a second per figure; error maxima are computed on
-the full-rate data elsewhere (report.json).
+the full-rate data elsewhere (report.json). A refused run's log (the IK part only)
+gives the same figures without the simulated curves, with the refusal marked: a red
+line at its time and, shaded, the approach to its cause from the divergence onset.
+``margins.png`` shows the reach margins along q_ref (:mod:`cutctl.robot.reach`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +21,7 @@ from cutctl.report.errors import pose_errors
 from cutctl.robot.limits import PANDA_JOINT_LIMITS
 from cutctl.spatial import quaternion_to_euler
 
-PLOT_FILES = ("blade_pose.png", "tracking_error.png", "joints.png", "force.png")
+PLOT_FILES = ("blade_pose.png", "tracking_error.png", "joints.png", "force.png", "margins.png")
 
 
 
@@ -38,8 +42,30 @@ def _shade_tissue(ax, t: np.ndarray, in_tissue: np.ndarray) -> None:  # type: ig
         ax.axvspan(t[start], t[min(stop, len(t)) - 1], color="tab:red", alpha=0.08, lw=0)
 
 
-def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 20) -> list[Path]:
-    """Write the four execution figures into ``out_dir``; returns their paths."""
+def _mark_refusal(ax, refusal: Mapping[str, Any] | None,  # type: ignore[no-untyped-def]
+                  label: bool = False) -> None:
+    """Red line at the refusal, its cause's approach shaded from the divergence onset."""
+    if not refusal:
+        return
+    time_s = float(refusal["time_s"])
+    onset = refusal.get("onset_s")
+    if onset is not None and float(onset) < time_s:
+        ax.axvspan(float(onset), time_s, color="tab:orange", alpha=0.15, lw=0,
+                   label="IK diverging (consequences)" if label else None)
+    ax.axvline(time_s, color="tab:red", lw=1.2, ls="-",
+               label=f"refused: {refusal.get('label', 'refused')}" if label else None)
+
+
+def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 20,
+                   refusal: Mapping[str, Any] | None = None) -> list[Path]:
+    """Write the execution figures into ``out_dir``; returns their paths.
+
+    Args:
+        log: The log arrays (a refused run's has the IK keys only).
+        out_dir: Directory of the PNGs.
+        stride: Plot every ``stride``-th sample.
+        refusal: ``{"time_s", "onset_s", "label"}`` of a refusal to mark, or None.
+    """
     plt = _pyplot()
     s = slice(None, None, stride)
     t = log["t"][s]
@@ -62,6 +88,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
             axes[i, 1].set_ylabel(f"{name} [deg]")
     for ax in axes.ravel():
         _shade_tissue(ax, t, in_tissue)
+        _mark_refusal(ax, refusal)
     axes[0, 0].legend(loc="best", fontsize=8)
     axes[0, 0].set_title("blade tip position (phantom frame)")
     axes[0, 1].set_title("blade orientation R = Rz(yaw) Ry(pitch) Rx(roll)")
@@ -79,6 +106,8 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         axes[0].semilogy(t, np.maximum(errors.position * 1e3, 1e-9), label=label, lw=1)
         axes[1].semilogy(t, np.maximum(np.degrees(errors.orientation), 1e-9), label=label, lw=1)
     axes[0].axhline(0.1, color="k", ls=":", lw=0.8, label="0.1 mm (Panda repeatability)")
+    for i, ax in enumerate(axes):
+        _mark_refusal(ax, refusal, label=i == 0)
     axes[0].set_ylabel("position error [mm]")
     axes[1].set_ylabel("orientation error [deg]")
     axes[1].set_xlabel("t [s]")
@@ -104,11 +133,14 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
             axes[0].plot(t, (log["q"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
                          ":", color=colour, lw=1)
             axes[1].plot(t, log["qd"][s, j] / limits.qd_max[j], ":", color=colour, lw=1)
-    for ax in axes:
+    for i, ax in enumerate(axes):
         ax.axhline(1.0, color="r", lw=1)
         ax.axhline(-1.0, color="r", lw=1)
         ax.set_ylim(-1.1, 1.1)
         _shade_tissue(ax, t, in_tissue)
+        _mark_refusal(ax, refusal, label=i == 1)
+    if refusal:
+        axes[1].legend(fontsize=7, loc="lower left")
     axes[0].set_ylabel("(q - q_mid) / half range")
     axes[1].set_ylabel("qd / qd_max")
     axes[1].set_xlabel("t [s]")
@@ -135,7 +167,42 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         axes[0].set_title("force/torque sensor at the scalpel mount (tool load compensated)")
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
         written.append(_save(plt, fig, out_dir / "force.png"))
+
+    # 5. Reach margins along q_ref.
+    if "sigma_min" in log:
+        written.append(_plot_margins(plt, log, s, t, in_tissue, refusal,
+                                     out_dir / "margins.png"))
     return written
+
+
+def _plot_margins(plt, log: Mapping[str, np.ndarray], s: slice,  # type: ignore[no-untyped-def]
+                  t: np.ndarray, in_tissue: np.ndarray, refusal: Mapping[str, Any] | None,
+                  path: Path) -> Path:
+    from cutctl.robot.reach import (
+        FULL_EXTENSION_MARGIN_M,
+        JOINT_LIMIT_WITHIN_RAD,
+        SINGULAR_SIGMA_M,
+    )
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for ax, key, scale, threshold, label in (
+            (axes[0], "sigma_min", 1.0, SINGULAR_SIGMA_M,
+             "manipulability\nsigma_min(J) [m/rad]"),
+            (axes[1], "reach_margin", 1e3, FULL_EXTENSION_MARGIN_M * 1e3,
+             "reach margin\nd_max - d [mm]"),
+            (axes[2], "joint_limit_margin", 1.0, JOINT_LIMIT_WITHIN_RAD,
+             "joint-limit margin\n[rad]")):
+        ax.plot(t, log[key][s] * scale, lw=1)
+        ax.axhline(threshold, color="r", lw=1, ls="--", label="diagnosis threshold")
+        ax.set_ylim(bottom=0.0)
+        ax.set_ylabel(label)
+        _shade_tissue(ax, t, in_tissue)
+        _mark_refusal(ax, refusal, label=ax is axes[0])
+    axes[0].legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title("reach margins along q_ref (rotation rows of J scaled by 0.1 m)")
+    fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
+    return _save(plt, fig, path)
 
 
 def _save(plt, fig, path: Path) -> Path:  # type: ignore[no-untyped-def]

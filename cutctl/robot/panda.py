@@ -7,8 +7,9 @@ to joint 7: its inertia, and a ``blade`` operational frame at the blade tip.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
+from pathlib import Path
 
 import pinocchio as pin
 
@@ -53,6 +54,10 @@ class PandaModel:
         """Home configuration [rad]."""
         return self.scene.q_home.copy()
 
+    def with_scene(self, scene: SceneConfig) -> PandaModel:
+        """The same model (shared, read-only) placed in another scene (phantom, home)."""
+        return replace(self, scene=scene)
+
     def blade_pose_world(self, q: FloatArray, data: pin.Data | None = None) -> pin.SE3:
         """Blade frame in the world (robot base) frame at configuration ``q``."""
         data = data or self.model.createData()
@@ -63,7 +68,8 @@ class PandaModel:
                            data: pin.Data | None = None) -> tuple[FloatArray, FloatArray]:
         """Blade tip position [m] and rotation in the phantom frame at ``q``."""
         pose = self.blade_pose_world(q, data)
-        return self.scene.transform_world_to_phantom(pose.translation), pose.rotation.copy()
+        return (self.scene.transform_world_to_phantom(pose.translation),
+                self.scene.rotate_world_to_phantom(pose.rotation.copy()))
 
 
 def _hand_to_joint7(model: pin.Model) -> tuple[int, pin.SE3, int]:
@@ -72,9 +78,28 @@ def _hand_to_joint7(model: pin.Model) -> tuple[int, pin.SE3, int]:
     return hand.parentJoint, hand.placement, hand_id
 
 
-@lru_cache(maxsize=4)
-def load_panda_model() -> PandaModel:
-    """Build the Pinocchio model (cached: treat the returned model as read-only)."""
+def load_panda_model(scene_file: str | Path | None = None) -> PandaModel:
+    """The Pinocchio model (shared and cached: treat it as read-only), placed by a scene.
+
+    Args:
+        scene_file: Scene TOML (``robots/scene.toml`` format) to place the phantom by;
+            None: ``robots/scene.toml``. The placement is checked (base, reach) and a
+            home is solved when the file gives none (:mod:`cutctl.robot.reach`).
+
+    Raises:
+        ConfigError: the scene file is malformed or its placement impossible.
+    """
+    if scene_file is not None:
+        from cutctl.robot.reach import resolve_scene_config
+
+        base = _default_panda_model()
+        return base.with_scene(resolve_scene_config(base, load_scene_config(scene_file)))
+    return _default_panda_model()
+
+
+@lru_cache(maxsize=1)
+def _default_panda_model() -> PandaModel:
+    """Build the model in the ``robots/scene.toml`` scene (once per process)."""
     full = pin.buildModelFromUrdf(str(panda_urdf_path()))
     lock_ids = [full.getJointId(name) for name in FINGER_JOINTS]
     model = pin.buildReducedModel(full, lock_ids, pin.neutral(full))

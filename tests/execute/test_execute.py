@@ -168,7 +168,9 @@ def test_unreachable_trajectory_is_refused_with_exit_3(tmp_path: Path) -> None:
     assert report["status"] == "failed"
     assert "IK tolerance" in report["error"] and "t = " in report["error"]
     assert report["error_details"]["axis"] in ("position", "orientation")
-    assert not (out / "log.npz").exists()
+    with np.load(out / "log.npz", allow_pickle=False) as archive:  # the IK part, inspectable
+        assert {"t", "q_ref", "pose_ik"} <= set(archive.files)
+        assert not {"q", "pose_sim", "force"} & set(archive.files)
 
 
 def test_cut_through_the_phantom_is_refused(tmp_path: Path) -> None:
