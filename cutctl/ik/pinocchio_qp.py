@@ -1,7 +1,8 @@
 """Differential IK on Pinocchio kinematics with a direct box QP (daqp or OSQP).
 
 This is the 1 kHz hot path: everything is preallocated, the Pinocchio frame pose is
-read through live views of ``data.oMf``, and the QP is handed straight to the solver.
+read through live views of ``data.oMf``, and the QP is solved in closed form unless a
+bound is active (then by daqp or OSQP).
 
 Per tick, from the configuration q_k (blade pose p_k, R_k) and the targets of the
 current tick (p*_k, R*_k, twist V*_k, remembered from the previous call) and of the
@@ -22,13 +23,24 @@ next tick (twist V*_{k+1}):
   The trapezoidal mean of the two target twists is the feedforward: it integrates
   the target from tick k to tick k+1 to O(dt³). The feedback removes the fraction
   K of the current error (K = 1: dead-beat). So ``δ = V dt``.
-* QP in joint velocities v = Δq/dt [rad/s] (better scaled than displacements for the
-  solver tolerances; same minimiser as the displacement form of :mod:`cutctl.ik.base`)::
+* QP in the joint displacement Δq of the tick [rad] (divided by c_pos² when the costs
+  are uniform: same minimiser)::
 
-      min_v ½ vᵀ H v + fᵀ v
-      H = Jᵀ C² J + (c_post² + λ + μ) I,     μ = lm ‖C V dt‖²
-      f = −Jᵀ C² V − c_post² g_post (q_post − q_k) / dt
-      lo ≤ v ≤ hi,   lo/hi = clip(g_lim (q_min/max ± m − q_k) / dt, −s qd_max, s qd_max)
+      min_Δq ½ Δqᵀ H Δq − rhsᵀ Δq
+      H   = Jᵀ C² J + (c_post² + λ + μ) I,     μ = lm ‖C δ‖²
+      rhs = Jᵀ C² δ + c_post² g_post (q_post − q_k)
+      lo ≤ Δq ≤ hi,   lo/hi = clip(g_lim (q_min/max ± m − q_k), −s qd_max dt, s qd_max dt)
+
+  Solved in closed form: H is symmetric positive definite, so its Cholesky solve
+  (LAPACK ``dposv``, in place) gives the unconstrained minimiser H⁻¹ rhs, and that is
+  the QP's solution whenever it lies in the box, which it does at almost every tick of
+  a trajectory that stays clear of the limits (checked through the slacks
+  ``[Δq − g_lim (q_min + m − q), Δq + s qd_max dt, …] ≥ 0``, one matrix product). Only
+  when a bound would be violated is the box QP handed to the active-set solver (daqp,
+  or OSQP + polish), posed in joint velocities v = Δq/dt (better scaled for their
+  absolute tolerances; same minimiser). Everything else is one preallocated vector
+  z = [δ, q, 1, Δq] and constant matrices, so that the right-hand side and the slacks
+  are one product each, and no array is allocated per tick but the returned q.
 
   The posture is a low-weight cost rather than a null-space projection: in the 1-D
   null space of J only it and the damping act (so it sets the self-motion with the
@@ -39,7 +51,7 @@ next tick (twist V*_{k+1}):
   The clipped bounds are always feasible, also from a start inside the margin band:
   the joint is then pushed back towards the band by the fraction g_lim of its excess
   per tick, at no more than s·qd_max.
-* ``q_{k+1} = q_k + v dt``.
+* ``q_{k+1} = q_k + Δq``.
 """
 
 from __future__ import annotations
@@ -47,6 +59,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv as _dposv
 
 from cutctl.errors import InputError, SolverError
 from cutctl.ik.base import IKSettings, PoseTarget, check_configuration
@@ -135,6 +148,10 @@ class PinocchioQPBackend:
     Args:
         panda: The Pinocchio model (read only; the backend owns its own ``Data``).
         settings: IK tuning; ``settings.solver`` is "daqp" or "osqp".
+
+    Attributes:
+        fallbacks: Steps whose unconstrained minimiser left the box, so that the QP
+            solver was called (counted since construction).
     """
 
     name = "pinocchio"
@@ -153,42 +170,58 @@ class PinocchioQPBackend:
         self._q_high = np.asarray(limits.q_max) - s.joint_margin  # [rad]
         if np.any(self._q_low >= self._q_high):
             raise InputError(f"IK settings: joint_margin {s.joint_margin} rad leaves no range")
-        self._v_max = s.velocity_scale * np.asarray(limits.qd_max)  # [rad/s]
-        self._v_min = -self._v_max
+        self._qd_max = s.velocity_scale * np.asarray(limits.qd_max)  # [rad/s]
         # Constant parts of the QP. With uniform costs the objective is divided by c_pos²
         # (same minimiser), which saves weighting the Jacobian.
         self._uniform_cost = s.position_cost == s.orientation_cost
         self._scale = 1.0 / s.position_cost**2 if self._uniform_cost else 1.0
         self._cost2 = np.array([s.position_cost**2] * 3 + [s.orientation_cost**2] * 3)
         self._diag_base = self._scale * (s.posture_cost**2 + s.damping)
+        self._lm = self._scale * s.lm_damping
         self._no_rows = np.zeros((0, _NV))
         self._sense = np.zeros(_NV, dtype=np.int32)
         self._osqp = _OsqpBoxQP() if self.solver == "osqp" else None
-        # State.
-        self._q = np.zeros(_NV)  # [rad]
-        self._p_ref = np.zeros(3)  # [m] target of the current tick
-        self._rot_ref = np.eye(3)
-        self._twist_ref = np.zeros(6)  # [m/s, rad/s] its twist
-        self._last_velocity = np.zeros(_NV)  # [rad/s] of the last step
-        # Scratch buffers (and persistent views into them).
-        self._twist_next = np.zeros(6)
-        self._tw_next_v, self._tw_next_w = self._twist_next[:3], self._twist_next[3:]
-        self._error = np.zeros(6)  # [m, rad]
+        self.fallbacks = 0
+        # One vector z = [δ (6), q (7), 1, Δq (7)] holds the step's unknowns and inputs, so
+        # that the right-hand side and the bound slacks are one matrix product each:
+        #   rhs   = G z[:14] = Jᵀ C² δ + b (q_post − q)             [rad]
+        #   slack = A z[6:]  = [Δq − l, Δq + m, u − Δq, m − Δq] ≥ 0  [rad]
+        # with l, u = g (q_low/high − q) the limit-gain bounds and m = s qd_max dt.
+        self._z = np.zeros(21)
+        self._delta = self._z[:6]  # δ [m, rad]
+        self._q = self._z[6:13]  # [rad], the backend's configuration
+        self._z[13] = 1.0
+        self._step = self._z[14:]  # Δq [rad] of the last step
+        self._rhs_input = self._z[:14]
+        self._slack_input = self._z[6:]
+        self._rhs_matrix = np.zeros((_NV, 14))  # G; its first 6 columns are Jᵀ C² per tick
+        self._jt_w = self._rhs_matrix[:, :6]
+        self._slack_matrix = np.zeros((4 * _NV, 15))  # A (see _set_dt)
+        self._slack = np.zeros(4 * _NV)
+        # Twist stack [V*_a, V*_b, e]: δ = (V*_k + V*_{k+1}) dt/2 + K e is one product with
+        # the weights (dt/2, dt/2, K); rows a and b alternate between ticks k and k+1.
+        self._stack = np.zeros((3, 6))
+        self._error = self._stack[2]
         self._err_p, self._err_r = self._error[:3], self._error[3:]
-        self._twist_cmd = np.zeros(6)  # V [m/s, rad/s]
+        self._twist_rows = ((self._stack[0, :3], self._stack[0, 3:]),
+                            (self._stack[1, :3], self._stack[1, 3:]))
+        self._next = 1  # row of the stack that receives V*_{k+1}
+        self._weights = np.zeros(3)
         self._hessian = np.zeros((_NV, _NV))
         self._hessian_diagonal = self._hessian.reshape(-1)[:: _NV + 1]  # view
-        # One product gives the posture gradient and both bounds (see _set_dt):
-        # rows = [a q − a q_post, g/dt (q_low − q), g/dt (q_high − q)].
-        self._linear = np.zeros((3, _NV))
-        self._grad, self._lower, self._upper = self._linear
-        self._bounds = self._linear[1:]
+        self._hessian_f = self._hessian.T  # the same (symmetric) matrix, Fortran order
+        self._jacobian = np.zeros((6, _NV))
+        self._mu = 0.0
         self._dt = -1.0
+        # The current tick's target: references to the caller's arrays (not copied), which
+        # must stay unchanged until the next step.
+        self._p_ref: FloatArray = np.zeros(3)  # [m]
+        self._rot_ref: FloatArray = np.eye(3)
         # Live views of the blade pose in data.oMf (updated by computeFrameJacobian).
         pose = self._data.oMf[self._frame_id]
         self._pose = pose  # keeps the views' owner alive
         self._p_view = pose.translation
-        self._rot_view = pose.rotation
+        self._rot_view_t = pose.rotation.T
         self.reset(panda.q_home)
 
     # ----------------------------------------------------------------- public API
@@ -200,22 +233,24 @@ class PinocchioQPBackend:
     @property
     def last_velocity(self) -> FloatArray:
         """Joint velocity of the last step, Δq/dt (7,) [rad/s] (a copy)."""
-        return np.array(self._last_velocity, copy=True)
+        return self._step / self._dt if self._dt > 0.0 else np.zeros(_NV)
 
     def reset(self, q0: FloatArray, target: PoseTarget | None = None) -> None:
         """Start at ``q0``; the current-tick target is ``target`` or the pose of ``q0``."""
         self._q[:] = check_configuration(q0)
+        self._next = 1
+        current = self._stack[0]
         if target is None:
             pin.framesForwardKinematics(self._model, self._data, self._q)
-            self._p_ref[:] = self._p_view
-            self._rot_ref[:] = self._rot_view
-            self._twist_ref[:] = 0.0
+            self._p_ref = self._p_view.copy()
+            self._rot_ref = self._rot_view_t.T.copy()
+            current[:] = 0.0
         else:
-            self._p_ref[:] = target.position
-            self._rot_ref[:] = target.rotation
-            self._twist_ref[:3] = target.linear_velocity
-            self._twist_ref[3:] = target.angular_velocity
-        self._last_velocity = np.zeros(_NV)
+            self._p_ref = np.asarray(target.position, dtype=np.float64)
+            self._rot_ref = np.asarray(target.rotation, dtype=np.float64)
+            current[:3] = target.linear_velocity
+            current[3:] = target.angular_velocity
+        self._step[:] = 0.0
 
     def step(self, target_next: PoseTarget, dt: float) -> FloatArray:
         """One tick of ``dt`` [s] towards ``target_next``; returns q (7,) [rad]."""
@@ -224,66 +259,92 @@ class PinocchioQPBackend:
         q = self._q
         jac = pin.computeFrameJacobian(self._model, self._data, q, self._frame_id, _LWA)
         # e = [p*_k − p_k, log3(R*_k R_kᵀ)]  [m, rad]
-        err = self._error
         np.subtract(self._p_ref, self._p_view, out=self._err_p)
-        self._err_r[:] = pin.log3(self._rot_ref.dot(self._rot_view.T))
-        # V = (V*_k + V*_{k+1}) / 2 + (K / dt) e  [m/s, rad/s]
-        tw_next = self._twist_next
-        self._tw_next_v[:] = target_next.linear_velocity
-        self._tw_next_w[:] = target_next.angular_velocity
-        cmd = self._twist_cmd
-        np.add(self._twist_ref, tw_next, out=cmd)
-        cmd *= 0.5
-        err *= self._k_over_dt
-        cmd += err
-        # H = Jᵀ C² J + (c_post² + λ + μ) I, μ = lm ‖C V dt‖²  (divided by c_pos² when
+        self._err_r[:] = pin.log3(self._rot_ref.dot(self._rot_view_t))
+        # δ = V dt = (V*_k + V*_{k+1}) dt / 2 + K e  [m, rad]
+        next_v, next_w = self._twist_rows[self._next]
+        next_v[:] = target_next.linear_velocity
+        next_w[:] = target_next.angular_velocity
+        self._next ^= 1  # V*_{k+1} is the current twist of the next tick
+        delta = np.dot(self._weights, self._stack, out=self._delta)
+        # H = Jᵀ C² J + (c_post² + λ + μ) I, μ = lm ‖C δ‖²  (divided by c_pos² when
         # the costs are uniform: same minimiser).
         hessian = self._hessian
         if self._uniform_cost:
-            jt_w = jac.T
-            mu = self._lm_dt2 * cmd.dot(cmd)
+            self._jt_w[:] = jac.T
+            mu = self._lm * delta.dot(delta)
         else:
-            jt_w = jac.T * self._cost2
-            mu = self._lm_dt2 * cmd.dot(self._cost2 * cmd)
-        np.dot(jt_w, jac, out=hessian)
+            np.multiply(jac.T, self._cost2, out=self._jt_w)
+            mu = self._lm * delta.dot(self._cost2 * delta)
+        np.dot(self._jt_w, jac, out=hessian)
         self._hessian_diagonal += self._diag_base + mu
-        # [f_posture; lower; upper] = S q − O, then f = f_posture − Jᵀ C² V and the box is
-        # clipped to the velocity limits.
-        np.multiply(self._linear_slope, q, out=self._linear)
-        self._linear -= self._linear_offset
-        grad = self._grad
-        grad -= jt_w.dot(cmd)
-        bounds = self._bounds
-        np.minimum(bounds, self._v_max, out=bounds)
-        np.maximum(bounds, self._v_min, out=bounds)
-        if self._osqp is None:
-            velocity, _, exitflag, _ = daqp.solve(hessian, grad, self._no_rows, self._upper,
-                                                  self._lower, self._sense)
-            if exitflag < 0:
-                raise SolverError(f"IK: daqp failed (exit flag {exitflag})")
-        else:
-            velocity = self._osqp.solve(hessian, grad, self._lower, self._upper)
-        # Exactly inside the box (the solvers may leave ~1e-9 of round-off or tolerance).
-        np.minimum(velocity, self._upper, out=velocity)
-        np.maximum(velocity, self._lower, out=velocity)
-        self._last_velocity = velocity
-        q += velocity * dt
+        # Δq = H⁻¹ rhs, the unconstrained minimiser, by Cholesky in place (H is symmetric
+        # positive definite). It is the QP's solution whenever it lies in the box, the
+        # usual case; otherwise a bound is active and the QP solver takes the tick.
+        displacement = np.dot(self._rhs_matrix, self._rhs_input, out=self._step)
+        _, _, info = _dposv(self._hessian_f, displacement, overwrite_a=True, overwrite_b=True)
+        np.dot(self._slack_matrix, self._slack_input, out=self._slack)
+        if info != 0 or min(self._slack.tolist()) < 0.0:
+            self._jacobian, self._mu = jac, mu
+            self._step[:] = self._solve_box_qp()
+        q += self._step
         # The next tick's target becomes the current one.
-        self._p_ref[:] = target_next.position
-        self._rot_ref[:] = target_next.rotation
-        self._twist_ref[:] = tw_next
+        self._p_ref = target_next.position
+        self._rot_ref = target_next.rotation
         return q.copy()
 
     # ------------------------------------------------------------------ internals
+    def _solve_box_qp(self) -> FloatArray:
+        """This tick's box QP by daqp (or OSQP), posed in joint velocities [rad/s] (better
+        scaled for the solvers' absolute tolerances); returns Δq [rad], inside the box."""
+        self.fallbacks += 1
+        dt = self._dt
+        # H again (the Cholesky factor overwrote it), f = −rhs / dt, and the box.
+        hessian = np.dot(self._jt_w, self._jacobian)
+        hessian.reshape(-1)[:: _NV + 1] += self._diag_base + self._mu
+        gradient = self._rhs_matrix.dot(self._rhs_input) / -dt
+        q = self._q
+        lower = np.clip(self.settings.limit_gain * (self._q_low - q), self._step_min,
+                        self._step_max) / dt
+        upper = np.clip(self.settings.limit_gain * (self._q_high - q), self._step_min,
+                        self._step_max) / dt
+        if self._osqp is None:
+            velocity, _, exitflag, _ = daqp.solve(hessian, gradient, self._no_rows,
+                                                  upper, lower, self._sense)
+            if exitflag < 0:
+                raise SolverError(f"IK: daqp failed (exit flag {exitflag})")
+        else:
+            velocity = self._osqp.solve(hessian, gradient, lower, upper)
+        # Exactly inside the box (the solvers may leave ~1e-9 of round-off or tolerance).
+        velocity = np.clip(np.asarray(velocity, dtype=np.float64), lower, upper)
+        return velocity * dt
+
     def _set_dt(self, dt: float) -> None:
         if not (np.isfinite(dt) and dt > 0.0):
             raise InputError(f"IK: dt must be a positive number of seconds, got {dt!r}")
         s = self.settings
         self._dt = dt
-        self._k_over_dt = s.feedback_gain / dt  # [1/s]
-        self._lm_dt2 = self._scale * s.lm_damping * dt**2  # [s²]
-        posture_rate = self._scale * s.posture_cost**2 * s.posture_gain / dt  # a
-        limit_rate = s.limit_gain / dt  # [1/s]
-        self._linear_slope = np.array([[posture_rate], [-limit_rate], [-limit_rate]])
-        self._linear_offset = np.stack([posture_rate * self._q_posture,
-                                        -limit_rate * self._q_low, -limit_rate * self._q_high])
+        self._weights[:] = (0.5 * dt, 0.5 * dt, s.feedback_gain)
+        self._step_max = self._qd_max * dt  # m [rad]
+        self._step_min = -self._step_max
+        # G: [Jᵀ C² (set per tick) | −b I | b q_post], b = c_post² g_post (scaled).
+        posture_rate = self._scale * s.posture_cost**2 * s.posture_gain  # b
+        identity = np.eye(_NV)
+        self._rhs_matrix[:, 6:13] = -posture_rate * identity
+        self._rhs_matrix[:, 13] = posture_rate * self._q_posture
+        # A on [q, 1, Δq]: Δq − g (q_low − q), Δq + m, g (q_high − q) − Δq, m − Δq.
+        g = s.limit_gain
+        a = self._slack_matrix
+        a[:] = 0.0
+        rows = (slice(0, _NV), slice(_NV, 2 * _NV), slice(2 * _NV, 3 * _NV),
+                slice(3 * _NV, 4 * _NV))
+        a[rows[0], :_NV] = g * identity
+        a[rows[0], _NV] = -g * self._q_low
+        a[rows[0], _NV + 1:] = identity
+        a[rows[1], _NV] = self._step_max
+        a[rows[1], _NV + 1:] = identity
+        a[rows[2], :_NV] = -g * identity
+        a[rows[2], _NV] = g * self._q_high
+        a[rows[2], _NV + 1:] = -identity
+        a[rows[3], _NV] = self._step_max
+        a[rows[3], _NV + 1:] = -identity
