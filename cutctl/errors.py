@@ -56,3 +56,7 @@ class LimitViolation(ExecutionRefused):
 
 class SolverError(CutctlError):
     """A numerical solver (QP, HMM, ...) failed where it must not."""
+
+
+class RenderError(CutctlError):
+    """Rendering is impossible here: no OpenGL (EGL, OSMesa, a display) or no ffmpeg."""

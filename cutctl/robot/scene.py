@@ -104,8 +104,13 @@ def _add_phantom_and_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
                    contype=0, conaffinity=0)
 
 
-def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None = None) -> Scene:
-    """Compile the scene from the Panda URDF and the ``robots/`` configuration."""
+def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None = None,
+                *, visual: bool = False) -> Scene:
+    """Compile the scene from the Panda URDF and the ``robots/`` configuration.
+
+    ``visual=True`` adds the render-only geometry (meshes, materials, lights, cameras:
+    :mod:`cutctl.robot.scene_visual`); the physics is the same either way.
+    """
     scalpel = scalpel or load_scalpel_config()
     config = config or load_scene_config()
     spec = mujoco.MjSpec.from_file(str(panda_urdf_path()))
@@ -124,6 +129,10 @@ def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None
         geom.conaffinity = 0
     _add_scalpel(spec, scalpel)
     _add_phantom_and_table(spec, config)
+    if visual:
+        from cutctl.robot.scene_visual import add_visual_geometry
+
+        add_visual_geometry(spec, scalpel, config)
     for name, tau_max in zip(ARM_JOINT_NAMES, PANDA_JOINT_LIMITS.tau_max, strict=True):
         act = spec.add_actuator(name=f"motor_{name}", target=name,
                                 trntype=mujoco.mjtTrn.mjTRN_JOINT)

@@ -1,0 +1,119 @@
+"""The kerf: the line the blade has opened on the phantom's top face, up to a given sample.
+
+The kerf is the blade's path in the tissue projected onto the surface: the tip
+positions ``pose[:, :2]`` (phantom frame) of every in-tissue run, at z = 0. Each run
+is thinned to points at least ``spacing`` apart along the path (and keeps its last
+point), so a replay draws a few hundred short capsules, not thousands. At sample i
+the kerf holds every run's points up to i, plus the tip's own surface point while it
+is in the tissue, so the line grows smoothly with the blade.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from cutctl.render.replay import in_tissue_runs
+from cutctl.spatial import FloatArray
+
+KERF_SPACING_M = 0.0004  # [m] thinning of the kerf polyline
+KERF_RADIUS_M = 0.00045  # [m] drawn half-width of the kerf line
+KERF_LIFT_M = 0.0001  # [m] above the surface (no z-fighting with the phantom's top)
+KERF_RGBA = np.array([0.45, 0.02, 0.04, 1.0], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class KerfPath:
+    """The thinned kerf polyline of every in-tissue run.
+
+    Attributes:
+        points: One (K, 3) array of surface points per run, phantom frame [m].
+        samples: One (K,) array of the log index of each point per run.
+        surface: (M, 3) the tip's surface point at every sample, phantom frame [m].
+        in_tissue: (M,) bool.
+    """
+
+    points: list[FloatArray]
+    samples: list[NDArray[np.int64]]
+    surface: FloatArray
+    in_tissue: NDArray[np.bool_]
+
+    def polylines_at(self, index: int) -> list[FloatArray]:
+        """The kerf as opened at log sample ``index``: one (k, 3) polyline per run begun."""
+        lines = []
+        for points, samples in zip(self.points, self.samples, strict=True):
+            count = int(np.searchsorted(samples, index, side="right"))
+            if count == 0:
+                continue
+            line = points[:count]
+            if count < len(samples) and self.in_tissue[index]:
+                line = np.vstack([line, self.surface[index][None, :]])
+            lines.append(line)
+        return lines
+
+
+def kerf_path(position: FloatArray, in_tissue: NDArray[np.bool_],
+              spacing: float = KERF_SPACING_M) -> KerfPath:
+    """Build the kerf from blade tip positions (M, 3) [m, phantom frame] and the in-tissue flags."""
+    surface = np.column_stack([position[:, 0], position[:, 1], np.zeros(len(position))])
+    points, samples = [], []
+    for start, stop in in_tissue_runs(in_tissue):
+        keep = [start]
+        for i in range(start + 1, stop):
+            if np.linalg.norm(surface[i, :2] - surface[keep[-1], :2]) >= spacing:
+                keep.append(i)
+        if keep[-1] != stop - 1:
+            keep.append(stop - 1)
+        idx = np.asarray(keep, dtype=np.int64)
+        points.append(surface[idx])
+        samples.append(idx)
+    return KerfPath(points=points, samples=samples, surface=surface,
+                    in_tissue=np.asarray(in_tissue, dtype=bool))
+
+
+def init_user_geom(geom: mujoco.MjvGeom, geom_type: mujoco.mjtGeom,
+                   rgba: NDArray[np.float32]) -> None:
+    """``mjv_initGeom`` plus the bookkeeping fields it leaves as they were in the buffer.
+
+    A user geom belongs to no model object (objtype unknown, ids -1), is decoration,
+    casts no shadow and has no texture or material.
+    """
+    mujoco.mjv_initGeom(geom, geom_type, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+    geom.objtype = mujoco.mjtObj.mjOBJ_UNKNOWN
+    geom.objid = -1
+    geom.dataid = -1
+    geom.matid = -1
+    geom.texid = -1
+    geom.segid = -1
+    geom.castshadow = 0
+    geom.transparent = 0
+    geom.emission = 0.2
+    geom.specular = 0.3
+    geom.shininess = 0.3
+    geom.reflectance = 0.0
+    geom.label = ""
+
+
+def add_capsule_polyline(scene: mujoco.MjvScene, points_world: FloatArray, radius: float,
+                         rgba: NDArray[np.float32]) -> int:
+    """Append a polyline of capsules to a scene's geoms; returns how many were added.
+
+    Stops silently when the scene's ``maxgeom`` is reached.
+    """
+    added = 0
+    for a, b in itertools.pairwise(points_world):
+        if scene.ngeom >= scene.maxgeom:
+            break
+        if np.linalg.norm(b - a) < 1e-9:
+            continue
+        geom = scene.geoms[scene.ngeom]
+        init_user_geom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, rgba)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
+        scene.ngeom += 1
+        added += 1
+    return added

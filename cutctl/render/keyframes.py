@@ -1,0 +1,80 @@
+"""The keyframe strip: five moments of an excision side by side in one PNG.
+
+Moments, from the log's ``in_tissue`` runs (the cuts; the nominal excision has two,
+one per arc of the ellipse, as :mod:`cutctl.forces.cuts` finds them):
+entry (first in-tissue sample of the first cut), mid-arc 1 (the middle sample of the
+first cut), transfer (half-way between the first cut's end and the second's start),
+mid-arc 2 and exit (last in-tissue sample of the last cut). With one cut only:
+entry, 25 %, 50 %, 75 %, exit of it; with none (a refused run): the same fractions
+of the ``cut`` phase, or of the whole log. Each tile is the ``blade`` close-up with
+the kerf opened so far, the force arrow and a label (moment, time, |F|).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cutctl.files import atomic_path
+from cutctl.render.kerf import kerf_path
+from cutctl.render.renderer import FrameOverlay, RunRenderer
+from cutctl.render.replay import CUT_PHASE, Replay, in_tissue_runs
+from cutctl.robot.scene import Scene
+
+KEYFRAMES_FILE = "keyframes.png"
+TILE_SIZE = (480, 360)  # [px] width, height of one tile
+MIN_CUT_SAMPLES = 50  # in-tissue runs shorter than this (50 ms at 1 kHz) are not cuts
+
+
+def keyframe_samples(replay: Replay) -> list[tuple[str, int]]:
+    """The five (label, log index) moments of the strip (see the module docstring)."""
+    runs = [r for r in in_tissue_runs(replay.in_tissue) if r[1] - r[0] >= MIN_CUT_SAMPLES]
+    if len(runs) >= 2:
+        (a0, a1), (b0, b1) = runs[0], runs[-1]
+        return [("entry", a0), ("mid-arc 1", (a0 + a1 - 1) // 2),
+                ("transfer", (a1 + b0) // 2), ("mid-arc 2", (b0 + b1 - 1) // 2),
+                ("exit", b1 - 1)]
+    if runs:
+        start, stop = runs[0]
+        names = ("entry", "25 %", "50 %", "75 %", "exit")
+    else:
+        cut = (np.flatnonzero(replay.phase == CUT_PHASE) if replay.phase is not None
+               else np.array([], dtype=np.int64))
+        start, stop = (int(cut[0]), int(cut[-1]) + 1) if len(cut) else (0, len(replay.t))
+        names = ("start", "25 %", "50 %", "75 %", "end")
+    picks = np.round(start + np.array([0.0, 0.25, 0.5, 0.75, 1.0]) * (stop - 1 - start))
+    return list(zip(names, picks.astype(int).tolist(), strict=True))
+
+
+def render_keyframes(replay: Replay, tile_size: tuple[int, int] = TILE_SIZE,
+                     camera: str = "blade", scene: Scene | None = None
+                     ) -> NDArray[np.uint8]:
+    """The strip as an (H, 5 W, 3) image."""
+    width, height = tile_size
+    kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
+    tiles = []
+    with RunRenderer(width, height, camera, scene=scene) as renderer:
+        for label, index in keyframe_samples(replay):
+            overlay = FrameOverlay(
+                kerf_lines=renderer.kerf_world(kerf, index),
+                force_blade=None if replay.force is None else replay.force[index],
+                hud_labels=f"{label}\n|F|",
+                hud_values=f"t = {replay.t[index]:.2f} s\n{replay.force_magnitude(index):.2f} N")
+            tiles.append(renderer.render(replay.q[index], overlay).copy())
+    strip = np.concatenate(tiles, axis=1)
+    strip[:, width::width] = 255  # thin white separators
+    return np.asarray(strip, dtype=np.uint8)
+
+
+def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None) -> float:
+    """Render the strip and write it as a PNG atomically; returns the wall time [s]."""
+    from PIL import Image
+
+    start = time.perf_counter()
+    strip = render_keyframes(replay, scene=scene)
+    with atomic_path(path) as tmp:
+        Image.fromarray(strip).save(tmp, format="PNG", compress_level=4)
+    return time.perf_counter() - start

@@ -1,0 +1,188 @@
+"""Offscreen frames of a run: the robot at the logged joint angles, kerf, force arrow and HUD.
+
+One :class:`RunRenderer` holds the render model (``build_scene(visual=True)``), an
+OpenGL context (:mod:`cutctl.render.gl`), a MuJoCo ``MjrContext`` drawing into its
+offscreen framebuffer and an ``MjvScene``. For frame k (log sample i):
+
+1. ``qpos = q[i]``, ``mj_kinematics`` (positions only: a replay needs no dynamics);
+2. ``mjv_updateScene`` from the named camera, then user geoms appended to the scene:
+   the kerf (:mod:`cutctl.render.kerf`) as capsules on the phantom's top face, and
+   the force arrow at the blade tip (lifted to just above the surface while the tip is
+   in the tissue), f_world = R_world_blade f_blade (the log's
+   force is in the blade frame), of length ``ARROW_M_PER_N`` · |f|;
+3. ``mjr_render``, the HUD with ``mjr_overlay`` (MuJoCo's own fonts, in the same
+   framebuffer), ``mjr_readPixels`` and a vertical flip (OpenGL rows start at the
+   bottom).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from cutctl.errors import InputError, RenderError
+from cutctl.render.gl import make_gl_context
+from cutctl.render.kerf import (
+    KERF_LIFT_M,
+    KERF_RADIUS_M,
+    KERF_RGBA,
+    KerfPath,
+    add_capsule_polyline,
+    init_user_geom,
+)
+from cutctl.robot.scene import Scene, build_scene
+from cutctl.robot.scene_visual import CAMERA_NAMES
+
+ARROW_M_PER_N = 0.008  # [m/N] drawn length of the force arrow per newton
+ARROW_RADIUS_M = 0.0012  # [m]
+ARROW_SURFACE_LIFT_M = 0.0015  # [m] arrow start above the phantom's top while cutting
+ARROW_MIN_N = 0.05  # [N] below this no arrow is drawn
+ARROW_RGBA = np.array([1.0, 0.72, 0.05, 1.0], dtype=np.float32)
+MAX_USER_GEOMS = 4000
+
+
+@dataclass(frozen=True)
+class FrameOverlay:
+    """What is drawn on top of one frame.
+
+    Attributes:
+        kerf_lines: Kerf polylines opened so far, world frame [m], (k, 3) each.
+        force_blade: (3,) force at the blade in the blade frame [N], or None.
+        hud_labels: Left column of the HUD (newline-separated).
+        hud_values: Right column of the HUD (newline-separated).
+        caption: Bottom-left caption, or "".
+    """
+
+    kerf_lines: list[NDArray[np.float64]]
+    force_blade: NDArray[np.float64] | None
+    hud_labels: str
+    hud_values: str
+    caption: str = ""
+
+
+def _font_scale(height: int) -> int:
+    """MuJoCo font scale (mjtFontScale, percent) legible at a frame height [px]."""
+    for limit, scale in ((300, 50), (560, 100), (900, 150), (1300, 200)):
+        if height <= limit:
+            return scale
+    return 300
+
+
+class RunRenderer:
+    """Offscreen renderer of the visual scene at a fixed frame size and camera.
+
+    Args:
+        width: Frame width [px].
+        height: Frame height [px].
+        camera: One of :data:`cutctl.robot.scene_visual.CAMERA_NAMES`.
+        scene: A ``build_scene(visual=True)`` scene (built from ``robots/`` if None).
+
+    Raises:
+        InputError: Unknown camera, or a frame larger than the offscreen buffer.
+        RenderError: No OpenGL context can be made here.
+    """
+
+    def __init__(self, width: int, height: int, camera: str = "overview",
+                 scene: Scene | None = None) -> None:
+        if camera not in CAMERA_NAMES:
+            raise InputError(f"--camera {camera}: unknown, choose one of "
+                             f"{', '.join(CAMERA_NAMES)}")
+        self.scene = scene or build_scene(visual=True)
+        self.model = self.scene.model
+        if self.model.ncam == 0:
+            raise InputError("the scene has no cameras: build it with build_scene(visual=True)")
+        self.width, self.height = int(width), int(height)
+        self.model.vis.global_.offwidth = max(self.width, int(self.model.vis.global_.offwidth))
+        self.model.vis.global_.offheight = max(self.height,
+                                               int(self.model.vis.global_.offheight))
+        self.data = mujoco.MjData(self.model)
+        self._gl, self.backend = make_gl_context(self.width, self.height)
+        try:
+            self._context = mujoco.MjrContext(self.model, _font_scale(self.height))
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        except Exception as exc:  # an OpenGL context without the features MuJoCo needs
+            self._gl.free()
+            raise RenderError(f"OpenGL ({self.backend}) cannot render: {exc}") from exc
+        self._vscene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + MAX_USER_GEOMS)
+        self._option = mujoco.MjvOption()
+        self._option.sitegroup[:] = 0  # the blade, mount and phantom sites: not drawn
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = self.model.camera(camera).id
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
+
+    def set_camera(self, camera: str) -> None:
+        """Switch to another named camera."""
+        if camera not in CAMERA_NAMES:
+            raise InputError(f"camera {camera}: unknown, choose one of {', '.join(CAMERA_NAMES)}")
+        self._camera.fixedcamid = self.model.camera(camera).id
+
+    def phantom_to_world(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Phantom-frame points (k, 3) [m] to the world, lifted ``KERF_LIFT_M`` off the top."""
+        lifted = np.asarray(points, dtype=float) + np.array([0.0, 0.0, KERF_LIFT_M])
+        return np.asarray(self.scene.config.transform_phantom_to_world(lifted))
+
+    def kerf_world(self, kerf: KerfPath, index: int) -> list[NDArray[np.float64]]:
+        """The kerf opened at log sample ``index``, world frame."""
+        return [self.phantom_to_world(line) for line in kerf.polylines_at(index)]
+
+    def render(self, q: NDArray[np.float64], overlay: FrameOverlay | None = None) -> np.ndarray:
+        """Render one frame at joint angles ``q`` (7,) [rad]; returns (H, W, 3) uint8 (reused)."""
+        self._gl.make_current()
+        self.data.qpos[self.scene.qpos_adr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        mujoco.mjv_updateScene(self.model, self.data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL, self._vscene)
+        if overlay is not None:
+            for line in overlay.kerf_lines:
+                add_capsule_polyline(self._vscene, line, KERF_RADIUS_M, KERF_RGBA)
+            if overlay.force_blade is not None:
+                self._add_force_arrow(overlay.force_blade)
+        mujoco.mjr_render(self._rect, self._vscene, self._context)
+        if overlay is not None:
+            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT,
+                               self._rect, overlay.hud_labels, overlay.hud_values,
+                               self._context)
+            if overlay.caption:
+                mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL,
+                                   mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, self._rect,
+                                   overlay.caption, "", self._context)
+        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
+        return np.flipud(self._pixels)
+
+    def _add_force_arrow(self, force_blade: NDArray[np.float64]) -> None:
+        magnitude = float(np.linalg.norm(force_blade))
+        if magnitude < ARROW_MIN_N or self._vscene.ngeom >= self._vscene.maxgeom:
+            return
+        tip = self.data.site_xpos[self.scene.blade_site_id].copy()
+        # Drawn from the tip, or from just above it while the tip is in the tissue
+        # (an arrow at 3 mm depth would be hidden inside the phantom).
+        surface_z = float(self.scene.config.phantom_position[2]) + ARROW_SURFACE_LIFT_M
+        tip[2] = max(tip[2], surface_z)
+        rotation = self.data.site_xmat[self.scene.blade_site_id].reshape(3, 3)
+        end = tip + ARROW_M_PER_N * (rotation @ np.asarray(force_blade, dtype=float))
+        geom = self._vscene.geoms[self._vscene.ngeom]
+        init_user_geom(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RGBA)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M, tip, end)
+        self._vscene.ngeom += 1
+
+    def close(self) -> None:
+        """Free the MuJoCo and OpenGL contexts."""
+        if getattr(self, "_context", None) is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
+        if getattr(self, "_gl", None) is not None:
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self) -> RunRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,107 @@
+"""Interactive replay of a run in MuJoCo's passive viewer (needs a display).
+
+The viewer shows the render model (``build_scene(visual=True)``); this loop sets
+``qpos`` from the log at the sample for the current replay time
+t = t_0 + speed · (wall time since start, minus the time spent paused), refreshes
+the kerf and force arrow in the viewer's ``user_scn`` and the HUD text
+(``Handle.set_texts``), and calls ``sync`` at about 60 Hz. Keys: space pauses and
+resumes; right/left arrows jump 1 s forward/back (scrubbing works while paused);
+closing the window ends the replay.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cutctl.render.hud import hud_text
+from cutctl.render.kerf import (
+    KERF_LIFT_M,
+    KERF_RADIUS_M,
+    KERF_RGBA,
+    add_capsule_polyline,
+    init_user_geom,
+    kerf_path,
+)
+from cutctl.render.renderer import ARROW_M_PER_N, ARROW_RADIUS_M, ARROW_RGBA
+from cutctl.render.replay import Replay
+from cutctl.robot.scene import build_scene
+
+KEY_SPACE, KEY_RIGHT, KEY_LEFT = 32, 262, 263  # GLFW key codes
+STEP_S = 1.0  # [s] jump of the arrow keys
+SYNC_PERIOD_S = 1.0 / 60.0  # [s]
+
+
+class _Clock:
+    """Replay time with pause and jumps: t = offset + speed · (running wall time)."""
+
+    def __init__(self, t_start: float, t_end: float, speed: float) -> None:
+        self.t_start, self.t_end, self.speed = t_start, t_end, speed
+        self.paused = False
+        self._base = t_start
+        self._since = time.perf_counter()
+
+    def now(self) -> float:
+        if self.paused:
+            return self._base
+        return min(self.t_end, self._base + self.speed * (time.perf_counter() - self._since))
+
+    def _rebase(self, value: float) -> None:
+        self._base = float(np.clip(value, self.t_start, self.t_end))
+        self._since = time.perf_counter()
+
+    def key(self, keycode: int) -> None:
+        if keycode == KEY_SPACE:
+            self._rebase(self.now())
+            self.paused = not self.paused
+        elif keycode in (KEY_RIGHT, KEY_LEFT):
+            self._rebase(self.now() + (STEP_S if keycode == KEY_RIGHT else -STEP_S))
+
+    def restart(self) -> None:
+        self._rebase(self.t_start)
+
+
+def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
+    """Open the passive viewer and replay until the window is closed (or the end)."""
+    import mujoco.viewer
+
+    scene = build_scene(visual=True)
+    model, data = scene.model, mujoco.MjData(scene.model)
+    kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
+    clock = _Clock(float(replay.t[0]), float(replay.t[-1]), speed)
+    lift = np.array([0.0, 0.0, KERF_LIFT_M])
+    with mujoco.viewer.launch_passive(model, data, key_callback=clock.key) as handle:
+        handle.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        handle.cam.fixedcamid = model.camera("overview").id
+        while handle.is_running():
+            now = clock.now()
+            index = int(np.clip(np.searchsorted(replay.t, now), 0, len(replay.t) - 1))
+            with handle.lock():
+                data.qpos[scene.qpos_adr] = replay.q[index]
+                mujoco.mj_kinematics(model, data)
+                user = handle.user_scn
+                user.ngeom = 0
+                for line in kerf.polylines_at(index):
+                    world = np.asarray(scene.config.transform_phantom_to_world(line + lift))
+                    add_capsule_polyline(user, world, KERF_RADIUS_M, KERF_RGBA)
+                if replay.force is not None and user.ngeom < user.maxgeom:
+                    tip = data.site_xpos[scene.blade_site_id].copy()
+                    rotation = data.site_xmat[scene.blade_site_id].reshape(3, 3)
+                    geom = user.geoms[user.ngeom]
+                    init_user_geom(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RGBA)
+                    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M,
+                                         tip, tip + ARROW_M_PER_N * rotation @ replay.force[index])
+                    user.ngeom += 1
+                labels, values = hud_text(replay, index)
+                if clock.paused:
+                    labels, values = labels + "\n", values + "\n(paused)"
+                handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150,
+                                  mujoco.mjtGridPos.mjGRID_TOPLEFT, labels, values))
+            handle.sync()
+            if now >= clock.t_end and not clock.paused:
+                if not loop:
+                    time.sleep(0.5)
+                    break
+                clock.restart()
+            time.sleep(SYNC_PERIOD_S)
