@@ -27,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="differential IK backend (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default="cutting",
                         help="tissue model (default: cutting)")
+    from cutctl.execute.check import add_scene_argument
+
+    add_scene_argument(parser)
     parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
                         help="task limit on the blade speed during the cut [m/s]")
     parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
@@ -46,6 +49,9 @@ def run_execute(args: argparse.Namespace) -> int:
         raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
     if not args.ik_tolerance_mm > 0:
         raise InputError(f"--ik-tolerance-mm must be positive, got {args.ik_tolerance_mm:g}")
+    from cutctl.execute.check import load_scene_file
+
+    panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out}: exists and is not a directory")
     try:  # fail now, not after the simulation
@@ -67,7 +73,9 @@ def run_execute(args: argparse.Namespace) -> int:
     options = ExecuteOptions(ik_backend=args.ik, tissue=args.tissue, task_limits=limits,
                              ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
                              progress=not args.quiet and sys.stderr.isatty())
-    result = execute_trajectory(trajectory, options)
+    from cutctl.execute.check import margins_summary
+
+    result = execute_trajectory(trajectory, options, panda=panda, scene=scene)
     result.report["trajectory"]["path"] = str(args.trajectory)
     plots_start = time.perf_counter()
     write_outputs(result, args.out, plots=not args.no_plots)
@@ -83,5 +91,7 @@ def run_execute(args: argparse.Namespace) -> int:
     save_json_atomic(args.out / "report.json", result.report)
     if not args.quiet:
         print(summarise_execution(result.report))
+        if margins_summary(result.report):
+            print(margins_summary(result.report))
         print(f"outputs in {args.out}/")
     return 0 if result.ok else 3

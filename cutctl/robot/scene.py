@@ -93,15 +93,17 @@ def _add_phantom_and_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     world = spec.worldbody
     length, width, thickness = config.phantom_size
     top = config.phantom_position
-    world.add_site(name=PHANTOM_SITE, pos=top.tolist(), size=[0.003, 0, 0])
+    # The phantom frame is turned by the scene's yaw about z (R = Rz(yaw)).
+    yaw_quat = matrix_to_quaternion(config.rotation).tolist()
+    world.add_site(name=PHANTOM_SITE, pos=top.tolist(), quat=yaw_quat, size=[0.003, 0, 0])
     world.add_geom(name="phantom", type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[0.5 * length, 0.5 * width, 0.5 * thickness],
-                   pos=[top[0], top[1], top[2] - 0.5 * thickness],
+                   pos=[top[0], top[1], top[2] - 0.5 * thickness], quat=yaw_quat,
                    rgba=[0.95, 0.75, 0.7, 1], contype=0, conaffinity=0)
     table_top = config.table_height
     world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.4, 0.01],
-                   pos=[top[0], top[1], table_top - 0.01], rgba=[0.4, 0.4, 0.45, 1],
-                   contype=0, conaffinity=0)
+                   pos=[top[0], top[1], table_top - 0.01], quat=yaw_quat,
+                   rgba=[0.4, 0.4, 0.45, 1], contype=0, conaffinity=0)
 
 
 def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None = None,

@@ -1,0 +1,154 @@
+"""``cutctl check TRAJ [--scene FILE]``: a dry run, everything ``execute`` does before motion.
+
+The plan (ruckig timing and the depth checks), the differential IK, the IK tolerance,
+the reach margins and the Franka limits of the joint reference, exactly as
+:func:`cutctl.execute.pipeline.execute_trajectory` makes them (it runs it with
+``dry_run=True``), without simulating or moving anything. It writes report.json with
+the sections ``execute`` writes up to that point (``plan``, ``ik``, ``limits``,
+``margins``, ``scene``, and ``diagnosis`` when refused) and the same exit codes: 0 the
+trajectory passes every check, 2 bad input, 3 refused. A refusal also writes the IK
+log and its plots (as ``execute`` does); an accepted check writes the log and plots
+only with ``--plots``, so that it stays a sub-second dry run before a long sweep or a
+real robot.
+
+Scenes: ``--scene FILE`` (also on ``execute``, ``bo``, ``sweep``) replaces
+``robots/scene.toml``; :func:`load_scene_file` reads, validates and places it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cutctl.errors import InputError
+
+if TYPE_CHECKING:
+    from cutctl.robot.panda import PandaModel
+    from cutctl.robot.scene import Scene
+
+
+def load_scene_file(path: Path | str | None) -> tuple[PandaModel, Scene]:
+    """The Pinocchio model and the MuJoCo scene placed by the scene file ``path``.
+
+    None: ``robots/scene.toml``. A file without ``[home] q`` gets a home solved by
+    static IK for its placement.
+
+    Raises:
+        ConfigError: the file is missing or malformed (naming file and key), or the
+            phantom goes through the robot's base or lies out of its reach.
+    """
+    from cutctl.robot.panda import load_panda_model
+    from cutctl.robot.scene import build_scene
+
+    if path is not None and not Path(path).is_file():
+        raise InputError(f"--scene {path}: no such file")
+    panda = load_panda_model(path)
+    return panda, build_scene(config=panda.scene)
+
+
+def add_scene_argument(parser: argparse.ArgumentParser) -> None:
+    """``--scene FILE`` (a robots/scene.toml replacement)."""
+    parser.add_argument("--scene", type=Path, default=None, metavar="FILE",
+                        help="scene TOML in the robots/scene.toml format: the phantom's "
+                             "position and yaw on the table (home solved when absent)")
+
+
+def margins_summary(report: dict[str, Any]) -> str:
+    """Lines on the reach margins and the diagnosis of a report, for the terminal."""
+    lines = []
+    margins = report.get("margins")
+    if margins:
+        sigma, reach = margins["manipulability_sigma_min_m"], margins["reach_margin_mm"]
+        joint = margins["joint_limit_margin_rad"]
+        lines.append(f"margins: sigma_min {sigma['min']:.4f} m/rad (t = {sigma['time_s']:.2f} s)"
+                     f", reach {reach['min']:.1f} mm (t = {reach['time_s']:.2f} s), joint limit "
+                     f"{joint['min']:.3f} rad (joint {joint['joint']}, t = "
+                     f"{joint['time_s']:.2f} s); combined {margins['combined']['min']:.2f}")
+    diagnosis = report.get("diagnosis")
+    if diagnosis:
+        lines.append(f"cause: {diagnosis['cause']} — {diagnosis['message']}")
+    consequences = (report.get("limits") or {}).get("consequences")
+    if consequences and consequences["violations"]:
+        lines.append(f"consequences: {len(consequences['violations'])} limit(s) broken after "
+                     f"the IK diverged at t = {consequences['after_s']:.3f} s (not causes)")
+    return "\n".join(lines)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``check`` sub-command."""
+    parser = subparsers.add_parser(
+        "check", help="dry run: plan, IK and every check made before motion",
+        description="Plan the trajectory, track it with differential IK and make every check "
+                    "execute makes before motion (IK tolerance, reach margins, Franka limits "
+                    "of the joint reference), without simulating. Writes report.json (and "
+                    "the IK log with plots when refused). Exit 0 ok, 2 bad input, 3 refused.")
+    parser.add_argument("trajectory", type=Path, help="traj.npz (DESIGN.md format)")
+    parser.add_argument("--out", type=Path, default=Path("check"),
+                        help="output directory (default: check)")
+    add_scene_argument(parser)
+    parser.add_argument("--ik", choices=("pinocchio", "mink"), default="pinocchio",
+                        help="differential IK backend (default: pinocchio)")
+    parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
+                        help="task limit on the blade speed during the cut [m/s]")
+    parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
+                        help="refuse if the IK blade error exceeds this [mm] (default 1)")
+    parser.add_argument("--plots", action="store_true",
+                        help="also write the IK log and plots when the check passes")
+    parser.add_argument("--no-plots", action="store_true", help="never draw plots")
+    parser.add_argument("--quiet", action="store_true", help="no summary")
+    parser.set_defaults(func=run_check)
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Handler of ``cutctl check``; returns the exit code (0 ok, 3 refused)."""
+    start = time.perf_counter()
+    from cutctl.trajectory import load_trajectory
+
+    trajectory = load_trajectory(args.trajectory)
+    if args.cut_speed is not None and not args.cut_speed > 0:
+        raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
+    if not args.ik_tolerance_mm > 0:
+        raise InputError(f"--ik-tolerance-mm must be positive, got {args.ik_tolerance_mm:g}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out}: exists and is not a directory")
+    panda, scene = load_scene_file(args.scene)
+
+    from cutctl.execute.outputs import write_outputs
+    from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
+    from cutctl.files import save_json_atomic
+    from cutctl.motion import TaskLimits
+    from cutctl.report.summary import summarise_execution
+
+    limits = TaskLimits()
+    if args.cut_speed is not None:
+        limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
+    options = ExecuteOptions(ik_backend=args.ik, task_limits=limits,
+                             ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3)
+    result = execute_trajectory(trajectory, options, panda=panda, scene=scene, dry_run=True)
+    result.report["trajectory"]["path"] = str(args.trajectory)
+    result.report["check"] = {"dry_run": True, "simulated": False}
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        outputs_start = time.perf_counter()
+        if result.ok and not args.plots:
+            log_free = ExecutionResult(result.ok, result.report, {}, result.timed)
+            write_outputs(log_free, args.out, plots=False)
+        else:
+            write_outputs(result, args.out, plots=not args.no_plots)
+        timing = result.report.setdefault("timing", {})
+        timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - outputs_start
+        timing["command_wall_s"] = time.perf_counter() - start
+        save_json_atomic(args.out / "report.json", result.report)
+    except OSError as exc:
+        raise InputError(f"--out {args.out}: cannot write there ({exc.strerror})") from exc
+    if not args.quiet:
+        print(summarise_execution(result.report))
+        extra = margins_summary(result.report)
+        if extra:
+            print(extra)
+        print(f"check {'passed' if result.ok else 'refused'} in "
+              f"{result.report['timing']['command_wall_s']:.2f} s; report in {args.out}/")
+    return 0 if result.ok else 3
