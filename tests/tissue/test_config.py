@@ -71,6 +71,11 @@ def shipped_text() -> str:
     (("length = 0.120", "length = 0.0"), r"phantom\.length must be > 0"),
     (("edge_length = 0.025", "edge_length = -0.025"), r"blade\.edge_length must be > 0"),
     (("[viscoelastic]", "[viscous]"), r"unknown table \[viscous\]"),
+    (("[heterogeneity]", "[heterogenity]"), r"unknown table \[heterogenity\]"),
+    # (value-free edits: the calibrated values may change; the old value becomes a comment)
+    (("stick_slip_length = ", "# "), r"missing key heterogeneity\.stick_slip_length"),
+    (("toughness_cv = ", "toughness_cv = -0.25 # "), r"heterogeneity\.toughness_cv must be >= 0"),
+    (("field_cell = ", 'field_cell = "fine" # '), r"heterogeneity\.field_cell must be a number"),
     (("[cutting]", "[cutting"), r"not valid TOML"),
 ])
 def test_bad_values_name_the_key(tmp_path: Path, edit: tuple[str, str], message: str) -> None:

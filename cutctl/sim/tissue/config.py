@@ -1,11 +1,14 @@
 """Load the tissue models from ``robots/tissue.toml``.
 
-The file has four tables, every key required and no other key allowed:
+The file has five tables, every key required and no other key allowed:
 ``[phantom]`` (:class:`PhantomGeometry`), ``[blade]`` (:class:`BladeGeometry`),
-``[cutting]`` (:class:`CuttingParameters`) and ``[viscoelastic]``
+``[cutting]`` (:class:`CuttingParameters`), ``[heterogeneity]``
+(:class:`HeterogeneityParameters`: the lab phantom's toughness field and
+stick–slip, used only when the phantom is heterogeneous) and ``[viscoelastic]``
 (:class:`ViscoelasticParameters`). A missing, unknown, non-numeric,
 non-finite or out-of-range value raises :class:`cutctl.errors.ConfigError`
-naming the file and ``table.key``.
+naming the file and ``table.key``. ``cutctl calibrate`` writes such a file
+(``--tissue-config FILE`` reads one in place of ``robots/tissue.toml``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from cutctl import paths
 from cutctl.errors import ConfigError
 from cutctl.sim.tissue.base import BladeGeometry, PhantomGeometry, TissueModel
 from cutctl.sim.tissue.cutting import CuttingModel, CuttingParameters
+from cutctl.sim.tissue.heterogeneity import HeterogeneityParameters
 from cutctl.sim.tissue.null import NoTissueModel
 from cutctl.sim.tissue.validation import check_value
 from cutctl.sim.tissue.viscoelastic import ViscoelasticModel, ViscoelasticParameters
@@ -32,6 +36,7 @@ _TABLES: dict[str, type] = {
     "phantom": PhantomGeometry,
     "blade": BladeGeometry,
     "cutting": CuttingParameters,
+    "heterogeneity": HeterogeneityParameters,
     "viscoelastic": ViscoelasticParameters,
 }
 
@@ -44,12 +49,14 @@ class TissueConfig:
         phantom: Slab geometry.
         blade: Cutting-edge geometry.
         cutting: Parameters of the cutting model.
+        heterogeneity: The lab phantom's toughness field and stick–slip.
         viscoelastic: Parameters of the simple model.
     """
 
     phantom: PhantomGeometry
     blade: BladeGeometry
     cutting: CuttingParameters
+    heterogeneity: HeterogeneityParameters
     viscoelastic: ViscoelasticParameters
 
 
@@ -79,24 +86,36 @@ def load_tissue_config(path: Path | None = None) -> TissueConfig:
     return TissueConfig(**built)
 
 
-def build_tissue_model(kind: str, config: TissueConfig) -> TissueModel:
+def build_tissue_model(kind: str, config: TissueConfig, heterogeneous: bool = False,
+                       seed: int = 0) -> TissueModel:
     """The tissue model of ``kind`` ("cutting", "viscoelastic" or "none") from ``config``.
+
+    Args:
+        kind: Model kind.
+        config: The tissue configuration.
+        heterogeneous: The lab phantom: the cutting model's toughness is the seeded field
+            of ``config.heterogeneity`` and its crack advances by stick–slip; False: the
+            ideal, homogeneous phantom. (The other kinds have no heterogeneity.)
+        seed: Seed of the phantom's field (the trial's seed).
 
     Raises:
         ConfigError: Unknown kind.
     """
     if kind == "cutting":
-        return CuttingModel(config.cutting, config.phantom, config.blade)
+        return CuttingModel(config.cutting, config.phantom, config.blade,
+                            config.heterogeneity if heterogeneous else None, seed)
     if kind == "viscoelastic":
         return ViscoelasticModel(config.viscoelastic, config.phantom)
     _check_kind(kind)
     return NoTissueModel()
 
 
-def load_tissue_model(kind: str = "cutting", path: Path | None = None) -> TissueModel:
+def load_tissue_model(kind: str = "cutting", path: Path | None = None,
+                      heterogeneous: bool = False, seed: int = 0) -> TissueModel:
     """Load the tissue model of ``kind`` from ``path`` (default ``robots/tissue.toml``).
 
     "none" needs no file: it returns a model that always returns the zero wrench.
+    ``heterogeneous`` and ``seed`` as :func:`build_tissue_model`.
 
     Raises:
         ConfigError: Unknown kind, or an invalid configuration (the message names the key).
@@ -104,7 +123,28 @@ def load_tissue_model(kind: str = "cutting", path: Path | None = None) -> Tissue
     _check_kind(kind)
     if kind == "none":
         return NoTissueModel()
-    return build_tissue_model(kind, load_tissue_config(path))
+    return build_tissue_model(kind, load_tissue_config(path), heterogeneous, seed)
+
+
+def tissue_path(path: str | Path | None) -> Path:
+    """The tissue configuration file: ``path``, or ``robots/tissue.toml`` when None."""
+    return Path(path) if path is not None else DEFAULT_TISSUE_PATH
+
+
+def describe_tissue(kind: str, path: str | Path | None, heterogeneous: bool,
+                    seed: int) -> dict[str, Any]:
+    """What report.json records of the phantom: model kind, configuration file and its
+    SHA-256, and whether (and with which seed) it is the heterogeneous lab phantom."""
+    import hashlib
+
+    file = tissue_path(path)
+    try:
+        digest: str | None = hashlib.sha256(file.read_bytes()).hexdigest()
+    except OSError:
+        digest = None
+    return {"model": kind, "config": str(file), "config_sha256": digest,
+            "heterogeneous": bool(heterogeneous and kind == "cutting"),
+            "field_seed": int(seed) if heterogeneous and kind == "cutting" else None}
 
 
 def _check_kind(kind: str) -> None:

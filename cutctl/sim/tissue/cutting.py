@@ -145,8 +145,24 @@ Approximations (deliberate, for a few µs a tick):
 * a blade moving exactly along its own edge creates no crack area (Atkins'
   ξ -> ∞ limit); a vertical blade plunging straight down meets friction only.
 
+The lab phantom (:mod:`cutctl.sim.tissue.heterogeneity`). With a
+``heterogeneity`` the toughness R of the fracture law is not the constant R₀
+but R(x_tip, y_tip)·m: a seeded lognormal field over the phantom read at the
+tip, times the crack front's stick–slip load factor m, which rises with the
+advance into virgin material (|u_n|·L_v/L) from 1 − a to 1 + a and then drops
+back (the crack runs). The cap c_max and the Maxwell spring K stay those of R₀
+(material constants, not functions of a seed's field): on a patch tougher than
+R₀ the cap can bind at |s| ≲ 3ε, which widens the regularisation there.
+(Not to be confused with step 4's stick/slip of the *blade*, a velocity reversal
+within a tick.) Without one (ideal), every operation is the homogeneous model's,
+bit for bit.
+
 Performance: one call is pure Python on floats (no array allocation except
-the two returned 3-vectors); ``tools/tissue_bench.py`` measures it.
+the two returned 3-vectors, made with ``np.empty`` and three stores, a third
+of the cost of ``np.array``); the slab clipping, the kerf's commit test and the
+field's bilinear read are written out in line, and the diagnostics are
+computed only when asked for. ``tools/tissue_bench.py`` measures it, ideal and
+lab, against the reference timing it prints.
 """
 
 from __future__ import annotations
@@ -158,10 +174,12 @@ import numpy as np
 
 from cutctl.sim.tissue.base import BladeGeometry, BladeState, PhantomGeometry, TissueWrench
 from cutctl.sim.tissue.engagement import engaged_interval
+from cutctl.sim.tissue.heterogeneity import HeterogeneityParameters, ToughnessField
 from cutctl.sim.tissue.kerf import KerfMap
 from cutctl.sim.tissue.scalars import matrix3, vector3
 from cutctl.sim.tissue.validation import check_fields
 
+_empty = np.empty
 DEFAULT_PHANTOM = PhantomGeometry()
 DEFAULT_BLADE = BladeGeometry()
 _POSITIVE = {"min": 0.0, "open": True}
@@ -229,6 +247,9 @@ class CuttingDiagnostics:
         lateral_deflection: δ [m].
         stored_energy: S = L·|g|²/(2K) + L·k'·δ²/2, energy held by the Maxwell spring
             and the kerf walls [J].
+        toughness: R_eff, the toughness the fracture law used: R₀ (homogeneous), or the
+            field at the tip times the stick–slip load factor [N/m].
+        load_factor: m, the stick–slip load factor of the crack front (1: none) [-].
     """
 
     engaged_length: float
@@ -244,6 +265,8 @@ class CuttingDiagnostics:
     lateral_force: float
     lateral_deflection: float
     stored_energy: float
+    toughness: float
+    load_factor: float
 
     @property
     def slice_push_ratio(self) -> float:
@@ -258,13 +281,28 @@ class CuttingModel:
         params: Material and numerical parameters.
         phantom: Slab geometry.
         blade: Blade geometry (edge length, thickness).
+        heterogeneity: The lab phantom's toughness field and stick–slip
+            (:mod:`cutctl.sim.tissue.heterogeneity`); None: homogeneous (ideal), R = R₀.
+        seed: Seed of the toughness field and of the stick–slip cycle lengths.
     """
 
     def __init__(self, params: CuttingParameters, phantom: PhantomGeometry = DEFAULT_PHANTOM,
-                 blade: BladeGeometry = DEFAULT_BLADE) -> None:
+                 blade: BladeGeometry = DEFAULT_BLADE,
+                 heterogeneity: HeterogeneityParameters | None = None, seed: int = 0) -> None:
         self.params = params
         self.phantom = phantom
         self.blade = blade
+        self.heterogeneity = heterogeneity
+        self.seed = int(seed)
+        self._field = (None if heterogeneity is None else
+                       ToughnessField(params.fracture_toughness, heterogeneity, phantom.length,
+                                      phantom.width, self.seed))
+        self._field_lookup = (self._field.lookup_constants() if self._field is not None
+                              else (0.0, 0.0, 0.0, 0, 0, 0, []))
+        amplitude = 0.0 if heterogeneity is None else heterogeneity.stick_slip_amplitude
+        self._slip_amplitude = amplitude  # a
+        self._slip_gain = (2.0 * amplitude / heterogeneity.stick_slip_length
+                           if heterogeneity is not None else 0.0)  # 2a / l_s [1/m]
         self._kerf = KerfMap(phantom.length, phantom.width, params.kerf_cell,
                              params.kerf_half_width_cells, params.kerf_commit_delay)
         # Constants of the hot path, as plain floats.
@@ -290,8 +328,13 @@ class CuttingModel:
         self._stiffness = self._c_max / params.relaxation_time  # K [N/m^2]
         self._alpha_dt = -1.0
         self._alpha = 0.0
-        self._diag = (0.0,) * 13
+        self._diag = (0.0,) * 5
         self.reset()
+
+    @property
+    def toughness_field(self) -> ToughnessField | None:
+        """The lab phantom's toughness field (None: homogeneous)."""
+        return self._field
 
     @property
     def kerf(self) -> KerfMap:
@@ -299,9 +342,21 @@ class CuttingModel:
         return self._kerf
 
     def reset(self) -> None:
-        """Virgin phantom: no kerf, relaxed material, blade out of contact."""
+        """Virgin phantom: no kerf, relaxed material, blade out of contact.
+
+        The stick–slip starts at a seeded phase of its first cycle, the same at every reset.
+        """
         self._kerf.reset()
         self._release()
+        self._cycle = 0  # stick-slip cycles run so far
+        field = self._field
+        if field is None:
+            self._load = 1.0  # m
+            self._cycle_gain = 0.0
+        else:
+            phase = field.jitter[-1] - 0.5  # U[0, 1)
+            self._load = 1.0 - self._slip_amplitude * (1.0 - 2.0 * phase)
+            self._cycle_gain = self._slip_gain / field.jitter[0]
 
     def _release(self) -> None:
         self._length = 0.0  # L of the previous tick [m]
@@ -309,11 +364,24 @@ class CuttingModel:
         self._frac_n = self._frac_t = 0.0  # g_R (push, slice components) [N/m]
         self._fric_n = self._fric_t = 0.0  # g_mu [N/m]
         self._push = self._slide = 0.0  # u_p of the previous tick [m/s]
-        self._diag = (0.0,) * 13
+        self._diag = (0.0,) * 5
 
     def diagnostics(self) -> CuttingDiagnostics:
         """Internal quantities of the last call (all zero out of contact)."""
-        return CuttingDiagnostics(*self._diag)
+        length = self._length
+        if length <= 0.0:
+            return CuttingDiagnostics(*(0.0,) * 15)
+        virgin, ahead, lateral, lateral_force, toughness = self._diag
+        frac_n, frac_t, fric_n, fric_t = self._frac_n, self._frac_t, self._fric_n, self._fric_t
+        g_n, g_t = frac_n + fric_n, frac_t + fric_t
+        frac = math.sqrt(frac_n * frac_n + frac_t * frac_t)
+        fric = math.sqrt(fric_n * fric_n + fric_t * fric_t)
+        delta = self._delta
+        stored = length * (0.5 * (g_n * g_n + g_t * g_t) / self._stiffness
+                           + 0.5 * self._k * delta * delta)  # S [J]
+        return CuttingDiagnostics(length, virgin, ahead, self._push, self._slide, lateral,
+                                  frac, fric, frac * length, fric * length, lateral_force,
+                                  delta, stored, toughness, self._load)
 
     def wrench(self, blade: BladeState, dt: float) -> TissueWrench:
         """Advance the material by ``dt`` [s] and return the wrench on the blade.
@@ -327,9 +395,14 @@ class CuttingModel:
         """
         kerf = self._kerf
         time = blade.time
-        kerf.commit(time)
-        px, py, pz = vector3(blade.position)
-        rows = matrix3(blade.rotation)
+        if kerf.oldest <= time - kerf.commit_delay:  # KerfMap.commit's own test, in line
+            kerf.commit(time)
+        try:  # numpy arrays (the loop's): one tolist each, no helper calls
+            px, py, pz = blade.position.tolist()
+            rows = blade.rotation.tolist()
+        except AttributeError:  # plain sequences
+            px, py, pz = vector3(blade.position)
+            rows = matrix3(blade.rotation)
         # Blade axes (columns of R_phantom_blade) in the phantom frame.
         xx, yx, zx = rows[0]
         xy, yy, zy = rows[1]
@@ -347,8 +420,12 @@ class CuttingModel:
                 and abs(py) <= self._half_width:
             kerf.mark(time, px, py, depth)
 
-        vx, vy, vz = vector3(blade.linear_velocity)
-        wx, wy, wz = vector3(blade.angular_velocity)
+        try:
+            vx, vy, vz = blade.linear_velocity.tolist()
+            wx, wy, wz = blade.angular_velocity.tolist()
+        except AttributeError:
+            vx, vy, vz = vector3(blade.linear_velocity)
+            wx, wy, wz = vector3(blade.angular_velocity)
         centroid = 0.5 * (s0 + s1)  # [m] along the edge
         rx, ry, rz = centroid * zx, centroid * zy, centroid * zz
         ux = vx + wy * rz - wz * ry  # centroid velocity u = v + w x r [m/s]
@@ -410,7 +487,48 @@ class CuttingModel:
         inv_speed = 1.0 / speed
         clamp = self._clamp
         normal = max(clamp, 0.5 * clamp + abs(lateral_per_length))  # N / L [N/m]
-        c_frac = self._toughness * (virgin / length) * abs(slip_push) * inv_speed * inv_speed
+        field = self._field
+        if field is None:
+            toughness = self._toughness  # homogeneous phantom: R = R0
+        else:
+            field_x0, field_y0, field_inv_cell, field_nx1, field_ny1, field_ny, field_values \
+                = self._field_lookup
+            # Lab phantom: the field at the tip times the crack front's load factor m,
+            # which rises with the advance into virgin material and drops by 2a at the
+            # initiation level 1 + a (stick-slip, cutctl.sim.tissue.heterogeneity).
+            load = self._load
+            if virgin > 0.0 and dt > 0.0:
+                load += self._cycle_gain * abs(slip_push) * (virgin / length) * dt
+                if load >= 1.0 + self._slip_amplitude:
+                    load -= 2.0 * self._slip_amplitude
+                    cycle = self._cycle + 1
+                    self._cycle = cycle
+                    jitter = field.jitter
+                    self._cycle_gain = self._slip_gain / jitter[cycle % len(jitter)]
+                self._load = load
+            # R at the tip: ToughnessField.at written out (bilinear, clamped at the edges).
+            gx = (px - field_x0) * field_inv_cell - 0.5
+            gy = (py - field_y0) * field_inv_cell - 0.5
+            if gx <= 0.0:
+                ix, tx = 0, 0.0
+            elif gx >= field_nx1:
+                ix, tx = field_nx1 - 1, 1.0
+            else:
+                ix = int(gx)
+                tx = gx - ix
+            if gy <= 0.0:
+                iy, ty = 0, 0.0
+            elif gy >= field_ny1:
+                iy, ty = field_ny1 - 1, 1.0
+            else:
+                iy = int(gy)
+                ty = gy - iy
+            store = field_values
+            k = ix * field_ny + iy
+            low = store[k] + (store[k + 1] - store[k]) * ty
+            high = store[k + field_ny] + (store[k + field_ny + 1] - store[k + field_ny]) * ty
+            toughness = (low + (high - low) * tx) * load
+        c_frac = toughness * (virgin / length) * abs(slip_push) * inv_speed * inv_speed
         c_fric = (self._mu * normal + self._b * speed) * inv_speed  # [N s/m^2]
         c_sum = c_frac + c_fric
         if c_sum > self._c_max:
@@ -446,12 +564,11 @@ class CuttingModel:
         fx = xx * f_push + yx * lateral_force + zx * f_slide
         fy = xy * f_push + yy * lateral_force + zy * f_slide
         fz = xz * f_push + yz * lateral_force + zz * f_slide
-        frac = math.sqrt(frac_n * frac_n + frac_t * frac_t)
-        fric = math.sqrt(fric_n * fric_n + fric_t * fric_t)
-        stored = length * (0.5 * (g_n * g_n + g_t * g_t) / self._stiffness
-                           + 0.5 * self._k * delta * delta)  # S [J]
-        self._diag = (length, virgin, ahead, push, slide, lateral, frac, fric,
-                      frac * length, fric * length, lateral_force, delta, stored)
-        return TissueWrench(np.array((fx, fy, fz)),
-                            np.array((ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)),
-                            True)
+        # What diagnostics() needs besides the state kept above (computed only on demand).
+        self._diag = (virgin, ahead, lateral, lateral_force, toughness)
+        # np.empty and three stores cost a third of np.array((fx, fy, fz)).
+        force = _empty(3)
+        force[0], force[1], force[2] = fx, fy, fz
+        torque = _empty(3)
+        torque[0], torque[1], torque[2] = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
+        return TissueWrench(force, torque, True)

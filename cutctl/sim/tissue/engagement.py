@@ -35,6 +35,10 @@ def engaged_interval(px: float, py: float, pz: float, ex: float, ey: float, ez: 
                      thickness: float) -> tuple[float, float]:
     """Interval [s0, s1] of the edge p + s·e (0 <= s <= edge_length) inside the slab.
 
+    The three clips of :func:`_clip` (z, then x, then y) written out in line: this
+    runs every tick, and the calls cost more than the arithmetic. Same operations,
+    same results bit for bit.
+
     Args:
         px, py, pz: Blade tip in the phantom frame [m].
         ex, ey, ez: Unit edge direction (blade z axis) in the phantom frame.
@@ -49,10 +53,44 @@ def engaged_interval(px: float, py: float, pz: float, ex: float, ey: float, ez: 
     # The common case "blade wholly above the surface" first: both ends at z > 0.
     if pz > 0.0 and pz + edge_length * ez > 0.0:
         return 1.0, 0.0
-    s0, s1 = _clip(0.0, edge_length, pz, ez, -thickness, 0.0)
+    s0, s1 = 0.0, edge_length
+    lo = -thickness  # z in [-thickness, 0]
+    if ez > _PARALLEL:
+        enter, leave = (lo - pz) / ez, (0.0 - pz) / ez
+    elif ez < -_PARALLEL:
+        enter, leave = (0.0 - pz) / ez, (lo - pz) / ez
+    elif lo <= pz <= 0.0:
+        enter, leave = s0, s1
+    else:
+        return 1.0, 0.0
+    if enter > s0:
+        s0 = enter
+    if leave < s1:
+        s1 = leave
     if s1 <= s0:
         return s0, s1
-    s0, s1 = _clip(s0, s1, px, ex, -half_length, half_length)
+    lo = -half_length  # x in [-half_length, half_length]
+    if ex > _PARALLEL:
+        enter, leave = (lo - px) / ex, (half_length - px) / ex
+    elif ex < -_PARALLEL:
+        enter, leave = (half_length - px) / ex, (lo - px) / ex
+    elif lo <= px <= half_length:
+        enter, leave = s0, s1
+    else:
+        return 1.0, 0.0
+    if enter > s0:
+        s0 = enter
+    if leave < s1:
+        s1 = leave
     if s1 <= s0:
         return s0, s1
-    return _clip(s0, s1, py, ey, -half_width, half_width)
+    lo = -half_width  # y in [-half_width, half_width]
+    if ey > _PARALLEL:
+        enter, leave = (lo - py) / ey, (half_width - py) / ey
+    elif ey < -_PARALLEL:
+        enter, leave = (half_width - py) / ey, (lo - py) / ey
+    elif lo <= py <= half_width:
+        enter, leave = s0, s1
+    else:
+        return 1.0, 0.0
+    return (enter if enter > s0 else s0), (leave if leave < s1 else s1)

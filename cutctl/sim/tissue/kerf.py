@@ -59,6 +59,7 @@ class KerfMap:
         # Pending marks, oldest first: [time, cell index, depth, pending?].
         self._pending: deque[list[float | int | bool]] = deque()
         self._last: list[float | int | bool] | None = None
+        self.oldest = math.inf  # [s] time of the oldest pending mark (inf: none pending)
         self.reset()
 
     def reset(self) -> None:
@@ -66,6 +67,7 @@ class KerfMap:
         self._depth = [0.0] * (self.nx * self.ny)
         self._pending.clear()
         self._last = None
+        self.oldest = math.inf
 
     def mark(self, time: float, x: float, y: float, depth: float) -> None:
         """Record that the tip is at (x, y) [m], ``depth`` [m] below the surface, at ``time``.
@@ -86,17 +88,24 @@ class KerfMap:
         if depth <= self._depth[k]:
             return  # a kerf at least this deep is already there
         entry: list[float | int | bool] = [time, k, depth, True]
+        if not self._pending:
+            self.oldest = time
         self._pending.append(entry)
         self._last = entry
 
     def commit(self, time: float) -> None:
-        """Move the marks older than ``commit_delay`` at ``time`` [s] into the map."""
+        """Move the marks older than ``commit_delay`` at ``time`` [s] into the map.
+
+        Nothing is due unless ``oldest <= time - commit_delay`` (``oldest``: the time
+        of the oldest pending mark, inf when none), which callers may test first.
+        """
         pending = self._pending
         limit = time - self.commit_delay
         while pending and pending[0][0] <= limit:  # type: ignore[operator]
             entry = pending.popleft()
             entry[3] = False
             self._apply(int(entry[1]), float(entry[2]))
+        self.oldest = float(pending[0][0]) if pending else math.inf
 
     def flush(self) -> None:
         """Commit every pending mark now (e.g. between separate passes in a test)."""
@@ -104,6 +113,7 @@ class KerfMap:
             entry = self._pending.popleft()
             entry[3] = False
             self._apply(int(entry[1]), float(entry[2]))
+        self.oldest = math.inf
 
     def _apply(self, k: int, depth: float) -> None:
         ny, h = self.ny, self.half_width_cells
