@@ -60,3 +60,17 @@ class SolverError(CutctlError):
 
 class RenderError(CutctlError):
     """Rendering is impossible here: no OpenGL (EGL, OSMesa, a display) or no ffmpeg."""
+
+
+class ExecutionFault(ExecutionRefused):
+    """The executor stopped the motion part-way (fault, lost connection, Ctrl-C).
+
+    Attributes:
+        record: What was measured until the stop (a
+            :class:`cutctl.robot.execution.ExecutionRecord`), or None.
+    """
+
+    def __init__(self, reason: str, details: dict | None = None,
+                 record: object | None = None) -> None:
+        super().__init__(reason, details)
+        self.record = record

@@ -36,12 +36,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="refuse if the IK blade error exceeds this [mm] (default 1)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    from cutctl.fci.cli import add_robot_arguments
+
+    add_robot_arguments(parser)
     parser.set_defaults(func=run_execute)
 
 
 def run_execute(args: argparse.Namespace) -> int:
     """Handler of ``cutctl execute``; returns the exit code (0 ok, 3 refused/failed)."""
     start = time.perf_counter()
+    from cutctl.fci.cli import check_robot_arguments
+
+    check_robot_arguments(args)  # no terminal and no --yes: exit 2 before connecting
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
@@ -75,7 +81,15 @@ def run_execute(args: argparse.Namespace) -> int:
                              progress=not args.quiet and sys.stderr.isatty())
     from cutctl.execute.check import margins_summary
 
-    result = execute_trajectory(trajectory, options, panda=panda, scene=scene)
+    options = dataclasses.replace(options, robot_model=args.robot_model)
+    executor = None
+    if args.robot is not None:  # a Franka over the FCI instead of the simulation
+        from cutctl.fci.cli import make_robot_executor
+
+        executor, panda = make_robot_executor(args, panda, options.gains.bandwidth_hz,
+                                              options.gains.damping_ratio)
+    result = execute_trajectory(trajectory, options, panda=panda, scene=scene,
+                                executor=executor)
     result.report["trajectory"]["path"] = str(args.trajectory)
     plots_start = time.perf_counter()
     write_outputs(result, args.out, plots=not args.no_plots)

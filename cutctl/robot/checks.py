@@ -1,4 +1,4 @@
-"""Check joint trajectories against the Franka limits (DESIGN.md "Panda limits").
+"""Check joint trajectories against the Franka limits (DESIGN.md "Panda limits", FR3).
 
 Ratios are |value| / limit, the largest over the run and over the 7 arm joints;
 for position the ratio says how far into the range a joint went,
@@ -127,9 +127,13 @@ def check_joint_motion(t: FloatArray, q: FloatArray, qd: FloatArray | None = Non
     _check_ratio("position", t, pos_ratio, q, pos_limit, source, tolerance, check)
     velocity = finite_difference(q, dt) if qd is None else qd
     if "velocity" in derivatives:
-        lim = np.broadcast_to(limits.qd_max, q.shape)
-        _check_ratio("velocity", t, np.abs(velocity) / lim, velocity, lim, source, tolerance,
-                     check)
+        # Signed bounds at each sample's position (constant on the Panda; the FR3's
+        # shrink near a position limit): the ratio is against the bound on the side the
+        # joint moves to, floored at 1e-9 rad/s where that bound vanishes at a limit.
+        lower, upper = limits.velocity_bounds(q)
+        lim = np.where(velocity >= 0.0, upper, lower)
+        ratio = np.abs(velocity) / np.maximum(np.abs(lim), 1e-9)
+        _check_ratio("velocity", t, ratio, velocity, lim, source, tolerance, check)
     acceleration = finite_difference(velocity, dt) if qdd is None else qdd
     if "acceleration" in derivatives:
         lim = np.broadcast_to(limits.qdd_max, q.shape)
@@ -144,18 +148,23 @@ def check_joint_motion(t: FloatArray, q: FloatArray, qd: FloatArray | None = Non
 
 def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None = None,
                   limits: JointLimits = PANDA_JOINT_LIMITS,
-                  tolerance: float = 1e-9) -> LimitCheck:
+                  tolerance: float = 1e-9,
+                  rate_of: FloatArray | None = None) -> LimitCheck:
     """Check commanded torques [N m] and their rate [N m/s] against the limits.
 
     Args:
         t: (M,) sample times [s].
         tau: (M, 7) commanded joint torques.
         tau_initial: (7,) torque held before the first sample (for the first rate).
+        rate_of: (M, 7) the torques whose rate the limit binds, if not ``tau`` (a Franka:
+            the desired torque tau_J_d, the FCI's condition, while ``tau`` is measured).
     """
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     check = LimitCheck()
     lim = np.broadcast_to(limits.tau_max, tau.shape)
     _check_ratio("torque", t, np.abs(tau) / lim, tau, lim, "tau", tolerance, check)
+    if rate_of is not None:
+        tau, tau_initial = rate_of, rate_of[0]
     previous = np.vstack([tau[:1] if tau_initial is None else tau_initial[None, :], tau[:-1]])
     rate = (tau - previous) / dt
     lim_rate = np.broadcast_to(limits.tau_rate_max, tau.shape)

@@ -1,0 +1,390 @@
+"""The ``fci`` executor: a checked joint reference run on a Franka at its 1 kHz cycle.
+
+One run, in this order (nothing moves before step 5):
+
+1. probe and connect (:mod:`cutctl.fci.connection`): a silent host is refused within
+   3 s, libfranka's real-time refusal names ``--no-realtime``;
+2. read the robot's state: it must be idle and free of errors;
+3. plan the approach from the measured q to the reference's start
+   (:mod:`cutctl.fci.approach`) and check it against the robot model's limits;
+4. ask for confirmation (``confirm``; the command line prompts or takes ``--yes``),
+   then set the collision thresholds and the scalpel payload (:mod:`cutctl.fci.payload`);
+5. one control session of approach + excision at the robot's cycle:
+   ``readOnce`` -> command -> ``writeOnce``, with ``motion_finished`` on the last sample.
+   ``position``: the reference q_ref goes to the robot's joint impedance controller;
+   ``torque``: cutctl's joint impedance law (:mod:`cutctl.fci.control`) with libfranka's
+   ``Model`` for M(q) and the Coriolis torque; the robot compensates gravity.
+
+Sample k of the log is the state read at tick k (before its command, as in the
+simulation). Per tick only the state is copied into preallocated arrays; the blade
+pose (the same Pinocchio model as the IK, at the measured q) and the external wrench
+in the blade frame are computed after the motion. The garbage collector is paused
+during the session (a collection can take milliseconds).
+
+Faults. A libfranka control or network exception (a reflex, a lost connection: libfranka
+notices a robot that stops sending within its 1 s UDP timeout) or Ctrl-C stops the
+motion at once (Ctrl-C: ``Robot.stop``; after a fault the robot has already stopped
+itself). The state measured until then is kept: :class:`cutctl.errors.ExecutionFault`
+carries it, with libfranka's error on one line, and the pipeline writes a failed
+report with the partial log (exit 3).
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cutctl.errors import ExecutionFault, ExecutionRefused, InputError
+from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
+from cutctl.fci.connection import CONNECT_TIMEOUT_S, connect, import_pylibfranka, one_line
+from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
+from cutctl.fci.payload import (
+    CollisionThresholds,
+    flange_to_stiffness,
+    scalpel_payload,
+    wrench_at_mount_in_blade,
+)
+from cutctl.robot.execution import ExecutionRecord, JointReference
+from cutctl.robot.panda import PandaModel
+from cutctl.spatial import FloatArray, matrix_to_quaternion
+
+CONTROL_MODES = ("position", "torque")
+# Joint stiffness of the robot's internal joint impedance controller in position mode
+# [N m/rad] (libfranka's example default, examples_common.cpp).
+JOINT_IMPEDANCE = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
+TICK_PARTS = ("control", "write", "wait")
+
+
+@dataclass(frozen=True)
+class FciSettings:
+    """How to run on the robot.
+
+    Attributes:
+        control: "position" (robot's joint impedance) or "torque" (cutctl's law).
+        realtime: Enforce real-time scheduling (False: ``--no-realtime``).
+        gains: Bandwidth and damping of the torque-mode law.
+        approach: Fractions of the limits for the approach to the start.
+        collision: Collision thresholds set before motion.
+        connect_timeout_s: A host that does not accept the connection by then is refused.
+    """
+
+    control: str = "position"
+    realtime: bool = True
+    gains: ImpedanceLawGains = field(default_factory=ImpedanceLawGains)
+    approach: ApproachSettings = field(default_factory=ApproachSettings)
+    collision: CollisionThresholds = field(default_factory=CollisionThresholds)
+    connect_timeout_s: float = CONNECT_TIMEOUT_S  # [s]
+
+    def __post_init__(self) -> None:
+        if self.control not in CONTROL_MODES:
+            raise InputError(f"--control must be one of {', '.join(CONTROL_MODES)}, "
+                             f"got {self.control!r}")
+
+
+def _stats_us(ns: np.ndarray) -> dict[str, float]:
+    if ns.size == 0:
+        return {"median": 0.0, "p99": 0.0, "max": 0.0}
+    us = ns / 1e3
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
+            "max": float(us.max())}
+
+
+@dataclass
+class _Session:
+    """Preallocated buffers of one control session (approach + excision), M ticks."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    tau_desired: np.ndarray
+    wrench: np.ndarray
+    success_rate: np.ndarray
+    robot_dt: np.ndarray
+    part_ns: dict[str, np.ndarray]
+    ticks: int = 0  # samples filled
+
+    @classmethod
+    def allocate(cls, m: int) -> _Session:
+        return cls(np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)),
+                   np.zeros((m, 6)),
+                   np.zeros(m), np.zeros(m),
+                   {part: np.zeros(m, dtype=np.int64) for part in TICK_PARTS})
+
+
+@dataclass
+class FciExecutor:
+    """Executes a checked reference on a Franka over the FCI (see the module docstring).
+
+    Attributes:
+        host: The robot's FCI address.
+        panda: The Pinocchio model with the chosen robot model's limits (blade pose,
+            payload, checks).
+        settings: Control mode, real time, gains, approach, thresholds.
+        confirm: Asked with a one-paragraph summary after the approach is planned and
+            before anything moves; motion only if it returns True.
+    """
+
+    host: str
+    panda: PandaModel
+    settings: FciSettings = field(default_factory=FciSettings)
+    confirm: Callable[[str], bool] | None = None
+    name: str = "fci"
+
+    def run(self, reference: JointReference, progress: bool = False) -> ExecutionRecord:
+        """Approach the start, execute ``reference``, and return what the robot measured.
+
+        Raises:
+            ExecutionRefused: refused before any motion (connection, real time, robot
+                state, approach limits, not confirmed).
+            ExecutionFault: stopped mid-motion; ``record`` holds the log until then.
+        """
+        franka = import_pylibfranka()
+        settings = self.settings
+        robot = connect(self.host, settings.realtime, settings.connect_timeout_s)
+        try:
+            return self._run_connected(franka, robot, reference)
+        finally:
+            del robot  # closes the connection
+
+    def _run_connected(self, franka: Any, robot: Any,
+                       reference: JointReference) -> ExecutionRecord:
+        settings, limits = self.settings, self.panda.limits
+        try:
+            state = robot.read_once()
+        except Exception as exc:  # pylibfranka raises its own (non-Python) hierarchy
+            raise ExecutionRefused(f"cannot read the state of robot {self.host}: "
+                                   f"{one_line(exc)}; nothing moved",
+                                   {"stage": "read_state"}) from exc
+        errors = str(state.current_errors)
+        if state.robot_mode not in (franka.RobotMode.Idle,) or errors not in ("[]", ""):
+            raise ExecutionRefused(
+                f"robot {self.host} is not ready (mode {state.robot_mode.name}, errors "
+                f"{errors}): release the brakes, clear errors in Desk and unlock the "
+                f"emergency stop; nothing moved", {"stage": "read_state",
+                                                   "robot_mode": state.robot_mode.name,
+                                                   "errors": errors})
+        q_now = np.asarray(state.q, dtype=np.float64)
+        approach = plan_approach(q_now, reference.q[0], limits, settings.approach)
+        check_approach(approach, limits)
+        payload = scalpel_payload(self.panda)
+        summary = (
+            f"Robot {self.host} ({limits.robot_model}, {settings.control} control): approach "
+            f"{approach.t[-1]:.1f} s from the current configuration (largest joint travel "
+            f"{np.max(np.abs(reference.q[0] - q_now)):.3f} rad), then the excision "
+            f"{reference.t[-1] - reference.t[0]:.1f} s. Payload {payload.mass * 1e3:.0f} g; "
+            f"collision thresholds {settings.collision.upper_torque[0]:g} N m / "
+            f"{settings.collision.upper_force[0]:g} N. Emergency stop in hand, workspace "
+            f"clear?")
+        if self.confirm is not None and not self.confirm(summary):
+            raise ExecutionRefused("motion not confirmed by the operator; nothing moved",
+                                   {"stage": "confirm"})
+        try:
+            c = settings.collision
+            robot.set_collision_behavior(list(c.lower_torque), list(c.upper_torque),
+                                         list(c.lower_force), list(c.upper_force))
+            robot.set_load(*payload.set_load_arguments())
+            if settings.control == "position":
+                robot.set_joint_impedance(list(JOINT_IMPEDANCE))
+            model = robot.load_model() if settings.control == "torque" else None
+        except Exception as exc:
+            raise ExecutionRefused(f"robot {self.host} refused its configuration: "
+                                   f"{one_line(exc)}; nothing moved",
+                                   {"stage": "configure"}) from exc
+        stiffness_frame = flange_to_stiffness(list(state.F_T_EE), list(state.EE_T_K))
+
+        n_approach = len(approach) - 1  # the approach's last sample is the reference's first
+        q_cmd = np.vstack([approach.q[:-1], reference.q])
+        qd_cmd = np.vstack([approach.qd[:-1], reference.qd])
+        qdd_cmd = np.vstack([approach.qdd[:-1], reference.qdd])
+        session = _Session.allocate(len(q_cmd))
+        fault: tuple[str, dict[str, Any]] | None = None
+        wall_start = time.perf_counter()
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            if settings.control == "position":
+                self._position_session(franka, robot, q_cmd, session)
+            else:
+                law = TorqueImpedanceLaw(settings.gains, limits)
+                self._torque_session(franka, robot, model, law, q_cmd, qd_cmd, qdd_cmd,
+                                     session)
+        except KeyboardInterrupt:
+            try:
+                robot.stop()
+            except Exception:  # already stopping: report the interrupt, not this
+                pass
+            fault = ("interrupted (Ctrl-C): motion stopped", {"libfranka_error": None})
+        except Exception as exc:  # libfranka ControlException, NetworkException, ...
+            fault = (f"libfranka: {one_line(exc)}",
+                     {"libfranka_error": one_line(exc), "exception": type(exc).__name__})
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+        session_wall_s = time.perf_counter() - wall_start
+
+        record = self._record(session, reference, n_approach, stiffness_frame)
+        torque_report = ({"saturated_ticks": law.saturated_ticks,
+                          "rate_limited_ticks": law.rate_limited_ticks}
+                         if settings.control == "torque" else None)
+        record.torque_saturated = bool(torque_report and torque_report["saturated_ticks"])
+        record.report["fci"] = self._report(session, approach, n_approach, payload,
+                                            torque_report, fault)
+        record.report["fci"]["session_wall_s"] = session_wall_s
+        if fault is not None:
+            reason, details = fault
+            k = session.ticks
+            where = (f"t = {(k - n_approach) * 1e-3:.3f} s into the excision"
+                     if k > n_approach else f"during the approach ({k} of {n_approach} ticks)")
+            details.update({"stage": "motion", "ticks": k, "fci": record.report["fci"]})
+            raise ExecutionFault(f"{reason} ({where})", details,
+                                 record if len(record.t) else None)
+        return record
+
+    # -- the two control sessions: the hot loops ---------------------------------------
+
+    @staticmethod
+    def _position_session(franka: Any, robot: Any, q_cmd: FloatArray,
+                          session: _Session) -> None:
+        commands = q_cmd.tolist()
+        last = len(commands) - 1
+        control = robot.start_joint_position_control(franka.ControllerMode.JointImpedance)
+        log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
+        log_tau_d = session.tau_desired
+        log_rate, log_dt = session.success_rate, session.robot_dt
+        part_control, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+        joint_positions = franka.JointPositions
+        clock = time.perf_counter_ns
+        t_written = clock()
+        for k in range(last + 1):
+            state, period = control.readOnce()
+            t0 = clock()
+            log_q[k] = state.q
+            log_qd[k] = state.dq
+            log_tau[k] = state.tau_J
+            log_tau_d[k] = state.tau_J_d
+            log_wrench[k] = state.O_F_ext_hat_K
+            log_rate[k] = state.control_command_success_rate
+            log_dt[k] = period.to_sec()
+            command = joint_positions(commands[k])
+            if k == last:
+                command.motion_finished = True
+            t1 = clock()
+            control.writeOnce(command)
+            t2 = clock()
+            part_wait[k] = t0 - t_written
+            part_control[k] = t1 - t0
+            part_write[k] = t2 - t1
+            t_written = t2
+            session.ticks = k + 1
+
+    @staticmethod
+    def _torque_session(franka: Any, robot: Any, model: Any, law: TorqueImpedanceLaw,
+                        q_cmd: FloatArray, qd_cmd: FloatArray, qdd_cmd: FloatArray,
+                        session: _Session) -> None:
+        last = len(q_cmd) - 1
+        control = robot.start_torque_control()
+        log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
+        log_tau_d = session.tau_desired
+        log_rate, log_dt = session.success_rate, session.robot_dt
+        part_control, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+        torques = franka.Torques
+        mass_matrix = np.zeros((7, 7))
+        mass_flat = mass_matrix.reshape(49)  # libfranka's mass is column-major (symmetric)
+        coriolis = np.zeros(7)
+        clock = time.perf_counter_ns
+        t_written = clock()
+        for k in range(last + 1):
+            state, period = control.readOnce()
+            t0 = clock()
+            log_q[k] = state.q
+            log_qd[k] = state.dq
+            log_tau[k] = state.tau_J
+            log_tau_d[k] = state.tau_J_d
+            log_wrench[k] = state.O_F_ext_hat_K
+            log_rate[k] = state.control_command_success_rate
+            log_dt[k] = period.to_sec()
+            mass_flat[:] = model.mass(state)
+            coriolis[:] = model.coriolis(state)
+            tau = law.compute(mass_matrix, coriolis, log_q[k], log_qd[k], q_cmd[k], qd_cmd[k],
+                              qdd_cmd[k])
+            command = torques(tau.tolist())
+            if k == last:
+                command.motion_finished = True
+            t1 = clock()
+            control.writeOnce(command)
+            t2 = clock()
+            part_wait[k] = t0 - t_written
+            part_control[k] = t1 - t0
+            part_write[k] = t2 - t1
+            t_written = t2
+            session.ticks = k + 1
+
+    # -- after the motion ----------------------------------------------------------------
+
+    def _record(self, session: _Session, reference: JointReference, n_approach: int,
+                stiffness_frame: FloatArray) -> ExecutionRecord:
+        """The excision part of the session as the pipeline's record (pose, wrench)."""
+        end = max(session.ticks, n_approach)
+        excision = slice(n_approach, end)
+        q = session.q[excision].copy()
+        m = len(q)
+        pose = np.empty((m, 7))
+        data = self.panda.model.createData()
+        for k in range(m):
+            position, rotation = self.panda.blade_pose_phantom(q[k], data)
+            pose[k, :3] = position
+            pose[k, 3:] = matrix_to_quaternion(rotation)
+        force, torque = wrench_at_mount_in_blade(self.panda, q, session.wrench[excision],
+                                                 stiffness_frame)
+        before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
+        return ExecutionRecord(
+            t=reference.t[:m].copy(), q=q, qd=session.qd[excision].copy(),
+            tau=session.tau[excision].copy(), pose_sim=pose, force=force, torque=torque,
+            # No tissue sensor on the robot: the blade is "in the tissue" when its
+            # measured tip is below the phantom's top surface (phantom z < 0).
+            in_tissue=pose[:, 2] < 0.0, tau_initial=before.copy(),
+            wall_s=float(sum(ns[excision].sum() for ns in session.part_ns.values()) / 1e9),
+            part_ns={part: ns[excision].copy() for part, ns in session.part_ns.items()
+                     if part != "wait"},
+            extra={"command_success_rate": session.success_rate[excision].copy(),
+                   # tau_J_d: the torque-rate limit of the FCI binds it, not measured tau_J
+                   "tau_desired": session.tau_desired[excision].copy()})
+
+    def _report(self, session: _Session, approach: JointReference, n_approach: int,
+                payload: Any, torque_report: dict[str, int] | None,
+                fault: tuple[str, dict[str, Any]] | None) -> dict[str, Any]:
+        """The report's ``execution.fci`` section: the robot's own figures."""
+        ticks = session.ticks
+        rate = session.success_rate[:ticks]
+        excision_rate = session.success_rate[n_approach:ticks]
+        own_ns = session.part_ns["control"][:ticks] + session.part_ns["write"][:ticks]
+        robot_dt = session.robot_dt[1:ticks]
+        approach_end = min(ticks, n_approach + 1)
+        approach_error = (np.abs(session.q[:approach_end] - approach.q[:approach_end]).max()
+                          if approach_end > 0 else 0.0)
+        return {
+            "host": self.host, "robot_model": self.panda.limits.robot_model,
+            "control": self.settings.control, "realtime": self.settings.realtime,
+            "ticks": int(ticks),
+            "command_success_rate": {
+                "min": float(excision_rate.min()) if excision_rate.size else None,
+                "mean": float(excision_rate.mean()) if excision_rate.size else None,
+                "min_whole_session": float(rate.min()) if rate.size else None},
+            "libfranka_errors": [] if fault is None else [fault[0]],
+            "lost_cycles": int(np.sum(np.maximum(0, np.round(robot_dt * 1e3) - 1))),
+            "tick_us": {"own": _stats_us(own_ns),
+                        "control": _stats_us(session.part_ns["control"][:ticks]),
+                        "write": _stats_us(session.part_ns["write"][:ticks]),
+                        "note": "own = state copy + command (control) + writeOnce (write); "
+                                "the rest of the 1 ms cycle waits in readOnce"},
+            "approach": {"duration_s": float(approach.t[-1]), "ticks": int(n_approach),
+                         "max_joint_error_rad": float(approach_error)},
+            "payload": {"mass_kg": payload.mass, "com_flange_m": payload.com_flange.tolist()},
+            "collision_thresholds": self.settings.collision.to_json(),
+            "torque_command": torque_report,
+        }
