@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plot-behaviour": ("cutctl.skill.command", "plot a behaviour model's coupling and samples"),
     "execute": ("cutctl.execute.command", "execute a blade trajectory (simulation or a Franka)"),
     "check": ("cutctl.execute.check", "dry run: plan, IK and every check made before motion"),
+    "place": ("cutctl.execute.place", "find where the phantom should stand for a trajectory"),
     "features": ("cutctl.forces.command", "force features of an execution log (model F)"),
     "bo": ("cutctl.optimise.command", "Bayesian optimisation of rho for a force objective"),
     "sweep": ("cutctl.optimise.command", "execute and score a grid of rho x seeds"),
