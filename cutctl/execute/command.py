@@ -12,6 +12,7 @@ from cutctl.errors import InputError
 
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")
 IK_BACKENDS = ("pinocchio", "mink")
+REALISM_NAMES = ("ideal", "lab")  # cutctl.sim.realism (not imported: start-up time)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -27,6 +28,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="differential IK backend (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default="cutting",
                         help="tissue model (default: cutting)")
+    parser.add_argument("--realism", choices=REALISM_NAMES, default="lab",
+                        help="lab: identified Panda with friction, one tick of command delay, "
+                             "noisy sensors (robots/realism.toml); ideal: the controller's "
+                             "own model, no delay, no noise (default: lab)")
+    parser.add_argument("--noise-seed", type=int, default=0, metavar="N",
+                        help="seed of the lab sensors' noise and bias (default 0)")
     from cutctl.execute.check import add_scene_argument
 
     add_scene_argument(parser)
@@ -51,6 +58,8 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
+    if args.noise_seed < 0:
+        raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
     if args.cut_speed is not None and not args.cut_speed > 0:
         raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
     if not args.ik_tolerance_mm > 0:
@@ -78,7 +87,8 @@ def run_execute(args: argparse.Namespace) -> int:
         limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
     options = ExecuteOptions(ik_backend=args.ik, tissue=args.tissue, task_limits=limits,
                              ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
-                             progress=not args.quiet and sys.stderr.isatty())
+                             progress=not args.quiet and sys.stderr.isatty(),
+                             realism=args.realism, noise_seed=args.noise_seed)
     from cutctl.execute.check import margins_summary
 
     options = dataclasses.replace(options, robot_model=args.robot_model)

@@ -45,6 +45,9 @@ class ExecuteOptions:
         ik_position_tolerance_m: Refuse if the IK blade position error exceeds it [m].
         ik_orientation_tolerance_rad: Refuse if the IK orientation error exceeds it [rad].
         progress: Show a progress bar while simulating.
+        realism: Realism profile of the simulation, "lab" or "ideal"
+            (:mod:`cutctl.sim.realism`).
+        noise_seed: Seed of the simulated sensors' noise and bias (a trial's seed).
         robot_model: Whose joint limits every check uses: "panda" or "fr3" (same
             kinematics; the FR3 has its own limits, DESIGN.md).
     """
@@ -58,6 +61,8 @@ class ExecuteOptions:
     ik_orientation_tolerance_rad: float = float(np.radians(1.0))  # [rad]
     progress: bool = False
     robot_model: str = "panda"
+    realism: str = "lab"
+    noise_seed: int = 0
 
 
 @dataclass
@@ -351,7 +356,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     if executor is None:
         from cutctl.sim.executor import SimExecutor
 
-        executor = SimExecutor(scene, tissue=options.tissue, gains=options.gains)
+        executor = SimExecutor(scene, tissue=options.tissue, gains=options.gains,
+                               realism=options.realism, noise_seed=options.noise_seed)
     reference = JointReference(t, ik.q_ref, ik.qd_ref, ik.qdd_ref)
     try:
         record = executor.run(reference, progress=options.progress)
@@ -370,6 +376,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         return ExecutionResult(False, _refusal_report(report, refused), log, timed)
     stage_s["sim_s"] = record.wall_s  # the executor's own run (simulated or real)
     report["executor"] = executor.name
+    if "realism" in record.report:  # the simulation's profile, seed and drawn sensor bias
+        report["realism"] = record.report.pop("realism")
     report.update(_execution_sections(record, pose_cmd))
     sim_check = check_joint_motion(t, record.q, record.qd, source=f"{executor.name} execution",
                                    limits=panda.limits, derivatives=("velocity",))

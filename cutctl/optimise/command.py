@@ -30,6 +30,7 @@ from cutctl.optimise.trial import TrialSettings, objective_evaluator
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
+REALISM_NAMES = ("ideal", "lab")  # as cutctl execute --realism
 CHAIN_MODULES = ("cutctl.skill.generate", "cutctl.execute.pipeline", "cutctl.forces.features")
 
 
@@ -94,6 +95,10 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
                         help="differential IK backend of the executions (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default=None,
                         help="tissue model of the executions (default: cutting)")
+    parser.add_argument("--realism", choices=REALISM_NAMES, default="lab",
+                        help="realism of the simulated executions: lab (identified Panda "
+                             "with friction and delay, noisy sensors seeded by each trial's "
+                             "seed) or ideal (default: lab)")
 
 
 def _trial_settings(args: argparse.Namespace) -> TrialSettings:
@@ -106,7 +111,8 @@ def _trial_settings(args: argparse.Namespace) -> TrialSettings:
         options["ik_backend"] = args.ik
     if args.tissue is not None:
         options["tissue"] = args.tissue
-    return TrialSettings(model=args.model, nominal=args.nominal, execute_options=options)
+    return TrialSettings(model=args.model, nominal=args.nominal, execute_options=options,
+                         realism=args.realism)
 
 
 def _require_chain() -> None:
@@ -155,6 +161,7 @@ def bo_command(args: argparse.Namespace) -> int:
 
     written = write_bo_outputs(args.out, result, settings, objective,
                                extra={"trial": trial_settings.to_json(),
+                                      "realism": trial_settings.realism,
                                       "journal": str(journal)},
                                plot=not args.no_plots)
     print(_bo_summary(result, objective.spec, args.resume, settings))

@@ -15,8 +15,10 @@ header also records, as hex SHA-256 digests (:func:`input_digests`):
 - ``human_data_sha256``: the bytes of ``cutctl/data/human_excisions.npz`` (the
   z-scores, subject and expert objectives);
 - ``robot_config_sha256``: the bytes of the execution's configuration files,
-  ``robots/scalpel.toml``, ``scene.toml`` and ``tissue.toml`` (scalpel geometry,
-  phantom placement and home, tissue parameters), and the cutctl version.
+  ``robots/scalpel.toml``, ``scene.toml``, ``tissue.toml``, ``realism.toml`` and
+  ``panda_dynamics.toml`` (scalpel geometry, phantom placement and home, tissue
+  parameters, the realism profiles and the identified Panda of the lab plant), and
+  the cutctl version. The realism profile a run uses is in its trial settings.
 """
 
 from __future__ import annotations
@@ -99,7 +101,8 @@ def input_digests(settings: TrialSettings) -> dict[str, str]:
     }
 
 
-ROBOT_CONFIG_FILES = ("scalpel.toml", "scene.toml", "tissue.toml")
+ROBOT_CONFIG_FILES = ("scalpel.toml", "scene.toml", "tissue.toml", "realism.toml",
+                      "panda_dynamics.toml")
 
 
 def _robot_config_sha256() -> str:

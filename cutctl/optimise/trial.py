@@ -37,16 +37,19 @@ class TrialSettings:
         nominal: Nominal traj.npz (None: the generator's nominal excision).
         execute_options: Keyword arguments of ``cutctl.execute.pipeline.ExecuteOptions``
             (empty: its defaults).
+        realism: Realism profile of the simulated executions, "lab" or "ideal"
+            (:mod:`cutctl.sim.realism`); each trial seeds the sensor noise with its seed.
     """
 
     model: str | None = None
     nominal: str | None = None
     execute_options: Mapping[str, Any] = field(default_factory=dict)
+    realism: str = "lab"
 
     def to_json(self) -> dict[str, Any]:
         """JSON-able form (journal headers compare it)."""
         return {"model": self.model, "nominal": self.nominal,
-                "execute_options": dict(self.execute_options)}
+                "execute_options": dict(self.execute_options), "realism": self.realism}
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,8 @@ def run_trial(rho: float, seed: int, settings: TrialSettings) -> TrialResult:
         trajectory = generate_trajectory(float(rho), seed=int(seed),
                                          model=_model(settings.model),
                                          nominal=_nominal(settings.nominal))
-        options = ExecuteOptions(**dict(settings.execute_options))
+        options = ExecuteOptions(**{"realism": settings.realism, "noise_seed": int(seed),
+                                    **dict(settings.execute_options)})
         execution = execute_trajectory(trajectory, options)
         if not execution.ok:
             error = execution.report.get("error") or "execution failed"

@@ -1,26 +1,29 @@
 """Joint impedance control with inverse-dynamics feedforward, at 1 kHz.
 
     tau = M(q) [qdd_ref + w^2 (q_ref - q) + 2 zeta w (qd_ref - qd)]
-          + C(q, qd) qd + g(q) - f_passive(qd)
+          + C(q, qd) qd + g(q) - f_passive(qd) + tau_ff
 
 An inertia-shaped joint impedance: the stiffness and damping matrices are
 K = w^2 M(q) and D = 2 zeta w M(q), so every joint-space mode closes with the
 same bandwidth w [rad/s] and damping ratio zeta. (Constant diagonal gains are
 unstable at 1 kHz here: at the home posture joints 1 and 3 are nearly coaxial
 and their relative mode has a tiny inertia.) M(q) qdd_ref + C qd + g is the
-inverse-dynamics feedforward, from the simulator's own rigid-body model (equal
-to the Pinocchio model to 1e-13), and f_passive (the URDF's joint damping) is
-compensated. Commanded torques are saturated at the Franka limits; saturation
-is reported, never hidden.
+inverse-dynamics feedforward from the controller's own rigid-body model: the URDF
+compiled by MuJoCo (equal to the Pinocchio model to 1e-13). In the ideal realism
+that model is the plant's; in the lab realism the plant is the identified Panda
+with friction (:mod:`cutctl.sim.plant`), which the controller does not know.
+f_passive (the URDF's joint damping) is compensated.
 
-Optionally (on by default) the external load measured by the wrist F/T sensor is
-fed forward, one tick late as on a real sensor bus:
+The reference part is precomputed for the whole run, a_ref,k = qdd_ref,k +
+w^2 q_ref,k + 2 zeta w qd_ref,k, so a tick computes a = a_ref,k - w^2 q - 2 zeta w qd
+(the same acceleration, summed in another order: equal to rounding).
 
-    tau += -J_mount(q)^T W_ext,k-1
+tau_ff is the fed-forward external load, -J_mount(q)^T W_ext with W_ext the wrench
+the wrist F/T sensor measured one tick earlier (:mod:`cutctl.sim.loop` computes it).
+The controller never sees the tissue model itself, only what the sensor measured.
 
-with W_ext the tool-load-compensated sensor wrench in the world frame and J_mount
-the mount site's Jacobian. The controller never sees the tissue model itself,
-only what the sensor measured.
+Commanded torques are not clipped here: the motors saturate at the Franka limits
+(the actuators' control range), and the loop reports any command beyond them.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from cutctl.robot.execution import JointReference
 from cutctl.robot.limits import PANDA_JOINT_LIMITS, JointLimits
 from cutctl.spatial import FloatArray
 
@@ -44,12 +48,12 @@ class ImpedanceGains:
 
 
 class JointImpedanceController:
-    """Computes arm torques from the MuJoCo state after ``mj_step1``.
+    """Computes arm torques from the controller model's state (after its kinematics).
 
     Args:
-        model: MuJoCo model (7 arm dofs, dof i = joint i + 1).
-                gains: Bandwidth and damping ratio.
-        limits: Torque limits used for saturation.
+        model: The controller's MuJoCo model (7 arm dofs, dof i = joint i + 1).
+        gains: Bandwidth and damping ratio.
+        limits: Torque limits (saturation is reported by the loop).
     """
 
     def __init__(self, model: mujoco.MjModel, gains: ImpedanceGains | None = None,
@@ -63,39 +67,40 @@ class JointImpedanceController:
         self.tau_max = np.asarray(limits.tau_max, dtype=np.float64)
         self._acceleration = np.zeros(model.nv)
         self._scratch = np.zeros(model.nv)
-        self.saturated = False
 
     def gravity_torque(self, q: FloatArray) -> FloatArray:
-        """g(q) [N m]: the torque that holds the arm still at ``q``."""
+        """g(q) [N m] of the controller's model: the torque it holds the arm still with."""
         data = mujoco.MjData(self.model)
         data.qpos[:] = q
         mujoco.mj_forward(self.model, data)
         return data.qfrc_bias.copy()
 
-    def compute(self, data: mujoco.MjData, q_ref: FloatArray, qd_ref: FloatArray,
-                qdd_ref: FloatArray, out: FloatArray,
-                load_torque: FloatArray | None = None) -> FloatArray:
+    def reference_acceleration(self, reference: JointReference) -> FloatArray:
+        """(M, 7) a_ref = qdd_ref + w^2 q_ref + 2 zeta w qd_ref [rad/s^2] for the run."""
+        return reference.qdd + self.stiffness * reference.q + self.damping * reference.qd
+
+    def compute(self, data: mujoco.MjData, reference_acceleration: FloatArray,
+                out: FloatArray, feedforward: FloatArray | None = None) -> FloatArray:
         """Write the torque command into ``out`` and return it.
 
-        ``data`` must hold the position- and velocity-dependent quantities of the
-        current state (call ``mujoco.mj_step1`` first). ``load_torque`` is the
-        measured external load mapped to the joints, J^T W_ext [N m]; it is
-        subtracted when the measured-load feedforward is on.
+        ``data`` (of the controller's model) must hold the position- and
+        velocity-dependent quantities at the measured state (``mj_step1``, or
+        ``mj_fwdPosition`` + ``mj_fwdVelocity``). ``reference_acceleration`` is the
+        tick's row of :meth:`reference_acceleration`; ``feedforward`` [N m] is added
+        (the loop passes -J^T W_ext when the measured-load feedforward is on).
         """
         acc, scratch = self._acceleration, self._scratch
-        np.subtract(q_ref, data.qpos, out=acc)
-        acc *= self.stiffness
-        np.subtract(qd_ref, data.qvel, out=scratch)
-        scratch *= self.damping
+        np.multiply(data.qpos, self.stiffness, out=acc)
+        np.multiply(data.qvel, self.damping, out=scratch)
         acc += scratch
-        acc += qdd_ref
+        np.subtract(reference_acceleration, acc, out=acc)
         mujoco.mj_mulM(self.model, data, out, acc)
         out += data.qfrc_bias
         out -= data.qfrc_passive
-        if load_torque is not None and self.gains.measured_load_feedforward:
-            out -= load_torque
-        np.abs(out, out=scratch)
-        if (scratch > self.tau_max).any():
-            self.saturated = True
-            np.clip(out, -self.tau_max, self.tau_max, out=out)
+        if feedforward is not None:
+            out += feedforward
         return out
+
+    def saturated(self, tau: FloatArray) -> bool:
+        """True if any commanded torque in ``tau`` (..., 7) exceeds its limit."""
+        return bool((np.abs(tau) > self.tau_max).any())

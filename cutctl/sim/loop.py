@@ -2,21 +2,38 @@
 
 One tick k (state at t_k = k dt):
 
-1. ``mj_step1``: kinematics, M(q), bias and passive forces at (q_k, qd_k);
+1. ``mj_step1`` on the plant: kinematics, M(q), bias and passive forces at (q_k, qd_k);
 2. the blade state (phantom frame) goes to the tissue model, whose wrench is put
    on the scalpel body through ``xfrc_applied`` (world frame, at the body's CoM);
-3. the joint impedance controller computes tau_k for (q_ref_k, qd_ref_k, qdd_ref_k);
-4. ``mj_step2``: accelerations, sensors (the mount F/T sensor sees the tissue
+3. the joint impedance controller computes tau_k for the tick's reference from its
+   own model at the measured state (the plant's data itself when the models agree);
+   the fed-forward load is the F/T reading of tick k-1;
+4. the motors get tau_k (ideal) or tau_{k-1} (lab: one tick of command delay), the
+   plant's joint friction -tau_f(qd_k) goes into ``qfrc_applied`` (lab);
+5. ``mj_step2``: accelerations, sensors (the mount F/T sensor sees the tissue
    wrench), integration to t_{k+1};
-5. the sample is logged (preallocated arrays).
+6. the F/T reading (+ the run's pre-drawn bias and noise, lab) is tool-load
+   compensated and logged, and mapped to the joints for the next tick's feedforward.
+
+Logging writes rows of preallocated arrays: ``mj_getState`` puts (q, qd, applied
+torque) in one call, the rest goes straight into its log row; the plan is read by
+index. Nothing per tick allocates beyond the tissue model's own call.
 
 The F/T sensor reads the force the hand exerts on the scalpel in the mount (blade
 axes) frame. The logged ``force``/``torque`` are the external load on the scalpel
 at the mount, with the scalpel's own weight compensated (as a tool-load
-compensation on the real sensor would): F_ext = -s_f - m R^T g,
-tau_ext = -s_tau - r_com x (m R^T g), in the blade frame. (The scalpel's inertial
-load, -m a, stays in that reading; fed forward it is counted once more on top of
-M(q), which includes the scalpel: 41 g at < 2 m/s^2, under 0.1 N.)
+compensation on the real sensor would): with s the reading, R the mount rotation,
+m g the scalpel's weight and c its centre of mass from the mount (blade axes,
+constant), F_ext = -s_f - R^T m g, tau_ext = -s_tau - c x (R^T m g). (The
+scalpel's inertial load, -m a, stays in that reading; fed forward it is counted once
+more on top of M(q), which includes the scalpel: 41 g at < 2 m/s^2, under 0.1 N.)
+The fed-forward torque is tau_ff = -J_mount^T [R F_ext; R tau_ext] (+ the measured
+joint torques' noise, lab).
+
+Per-tick cost: four clock stamps a tick split the wall time into control (step 1, the
+controller, the delay and friction), tissue (step 2), mj_step (step 5) and logging
+(step 6 and the stamps themselves); ``ExecutionRecord.part_ns`` holds each part per
+tick [ns].
 """
 
 from __future__ import annotations
@@ -29,122 +46,280 @@ import numpy as np
 from cutctl.robot.execution import ExecutionRecord, JointReference
 from cutctl.robot.scene import Scene
 from cutctl.sim.controller import ImpedanceGains, JointImpedanceController
+from cutctl.sim.plant import FrictionTorque, Plant, build_plant
+from cutctl.sim.realism import IDEAL, RealismProfile
+from cutctl.sim.sensor import draw_sensor_errors
 from cutctl.sim.tissue.base import BladeState, TissueModel
 from cutctl.spatial import FloatArray
 
 LOOP_PARTS = ("control", "tissue", "mj_step", "logging")
+STATE_LOGGED = (mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+                | mujoco.mjtState.mjSTATE_CTRL)
+
+
+def plant_for(scene: Scene, realism: RealismProfile) -> Plant:
+    """The plant ``realism`` asks for in ``scene`` (the scene's own model when ideal)."""
+    return build_plant(scene, realism.dynamics, realism.friction, realism.identified_inertia)
+
+
+def _phantom_rotation(scene: Scene) -> FloatArray | None:
+    """R_world_phantom when the phantom is turned in the world, else None."""
+    if not getattr(scene.config, "rotated", False):
+        return None
+    return np.asarray(scene.config.rotation, dtype=np.float64)
 
 
 def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
-             gains: ImpedanceGains | None = None, progress: bool = False) -> ExecutionRecord:
+             gains: ImpedanceGains | None = None, progress: bool = False, *,
+             realism: RealismProfile = IDEAL, noise_seed: int = 0,
+             plant: Plant | None = None) -> ExecutionRecord:
     """Run the closed loop over the whole reference and log it.
 
     Args:
-        scene: The compiled scene.
+        scene: The compiled scene (the controller's model).
         reference: Joint reference at the model's timestep.
         tissue: Tissue model (reset before the run).
         gains: Joint impedance gains.
         progress: Show a progress bar on stderr.
+        realism: What the plant and sensors add (default ideal: today's behaviour).
+        noise_seed: Seed of the run's sensor noise and bias (lab).
+        plant: The plant (default: built from ``realism``, cached per scene).
     """
-    model = scene.model
     gains = gains or ImpedanceGains()
+    plant = plant or plant_for(scene, realism)
+    model = plant.model
     data = mujoco.MjData(model)
+    control_model = plant.controller_model
+    control_data = mujoco.MjData(control_model) if plant.separate else data
     dt = model.opt.timestep
     n = len(reference.t)
     q0 = reference.q[0]
     data.qpos[:] = q0
     data.qvel[:] = 0.0
-    controller = JointImpedanceController(model, gains)
+    controller = JointImpedanceController(control_model, gains)
     tau_initial = controller.gravity_torque(q0)
+    reference_acceleration = controller.reference_acceleration(reference)
+    errors = draw_sensor_errors(realism, n, noise_seed)
+    delay = realism.command_delay_ticks > 0
+    friction = FrictionTorque(plant.friction) if plant.friction is not None else None
     tissue.reset()
 
-    log_q = np.empty((n, 7))
-    log_qd = np.empty((n, 7))
-    log_tau = np.empty((n, 7))
+    state_size = mujoco.mj_stateSize(model, STATE_LOGGED)
+    log_state = np.empty((n + 1, state_size))  # row k: q_k, qd_k, ctrl of tick k-1
     log_pose = np.empty((n, 7))
-    log_force = np.empty((n, 3))
-    log_torque = np.empty((n, 3))
+    log_ft = np.empty((n, 6))  # minus the compensated measured wrench (sign fixed after)
     log_tissue = np.empty((n, 3))
     log_in = np.zeros(n, dtype=bool)
-    part_ns = {part: np.empty(n, dtype=np.int64) for part in LOOP_PARTS}
+    stamps = np.empty((n, 5), dtype=np.int64)
 
     body = scene.scalpel_body_id
     site = scene.blade_site_id
     mount = scene.mount_site_id
     fa, ta = scene.force_sensor_adr, scene.torque_sensor_adr
-    phantom_origin = scene.config.phantom_position
-    scalpel_weight = scene.scalpel.mass * model.opt.gravity  # (3,) world [N]
-    site_xpos, site_xmat, xipos = data.site_xpos, data.site_xmat, data.xipos
-    xfrc = data.xfrc_applied
-    sensordata = data.sensordata
-    velocity6 = np.zeros(6)
-    tau = np.zeros(7)
-    quat = np.zeros(4)
+    phantom_origin = np.asarray(scene.config.phantom_position, dtype=np.float64)
+    phantom_rotation = _phantom_rotation(scene)
+    # Views into the plant's data (its buffers never move).
+    tip = data.site_xpos[site]
+    blade_rotation = data.site_xmat[site].reshape(3, 3)
+    blade_xmat = data.site_xmat[site]
+    mount_rotation = data.site_xmat[mount].reshape(3, 3)
+    com = data.xipos[body]
+    xfrc_force = data.xfrc_applied[body, :3]
+    xfrc_torque = data.xfrc_applied[body, 3:]
+    sensor_force, sensor_torque = data.sensordata[fa:fa + 3], data.sensordata[ta:ta + 3]
+    ctrl = data.ctrl
+    qfrc_applied = data.qfrc_applied
+    # Tool-load compensation G(R) = [I; [c]x] R^T m g with c the scalpel's centre of mass
+    # from the mount in blade axes (constant: both are fixed in the scalpel body).
+    weight = scene.scalpel.mass * model.opt.gravity  # (3,) world [N]
+    compensation = _compensation_matrix(model, mount, body)
+    weight_local = np.zeros(3)
+    wrench_neg = np.zeros(6)  # s + G(R) w: minus the compensated measured wrench, blade axes
+    wrench_neg_force, wrench_neg_torque = wrench_neg[:3], wrench_neg[3:]
+    load_neg_world = np.zeros(6)  # minus the measured external wrench, world, last tick
+    load_neg_force, load_neg_torque = load_neg_world[:3], load_neg_world[3:]
+    feedforward = np.zeros(model.nv)
     jacobian = np.zeros((6, model.nv))  # mount site: rows 0-2 linear, 3-5 angular
     jac_position, jac_rotation = jacobian[:3], jacobian[3:]
-    load_world = np.zeros(6)  # measured external wrench at the mount, world frame, last tick
-    load_torque = np.zeros(model.nv)
     feed_load = gains.measured_load_feedforward
+    ft_error = errors.ft
+    joint_noise = errors.joint_torque
+    # The command of tick k goes straight into ctrl, or (delay) into a buffer whose
+    # previous content goes into ctrl: the motors apply tau_{k-1}.
+    command = np.zeros(model.nu) if delay else ctrl
+    previous = tau_initial.copy()
+    if not realism.is_ideal:
+        tau_initial = _settle(plant, data, control_data, controller, q0, friction,
+                              previous if delay else None)
+    lever = np.zeros(3)
+    velocity6 = np.zeros(6)
+    angular, linear = velocity6[:3], velocity6[3:]
+    blade_position = np.zeros(3)
+    blade_frame = np.zeros((3, 3))
+    blade_linear, blade_angular = np.zeros(3), np.zeros(3)
+    control_qpos, control_qvel = control_data.qpos, control_data.qvel
+    qpos, qvel = data.qpos, data.qvel
+    separate = plant.separate
     obj_site = mujoco.mjtObj.mjOBJ_SITE
+    step1, step2 = mujoco.mj_step1, mujoco.mj_step2
+    object_velocity, jac_site = mujoco.mj_objectVelocity, mujoco.mj_jacSite
+    get_state, mat2quat = mujoco.mj_getState, mujoco.mju_mat2Quat
+    fwd_position, fwd_velocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
+    compute = controller.compute
+    dot, subtract = np.dot, np.subtract
+    tissue_wrench = tissue.wrench
     clock = time.perf_counter_ns
     bar = _progress_bar(n, progress)
     wall_start = time.perf_counter()
+    mujoco.mj_getState(model, data, log_state[0], STATE_LOGGED)
 
     for k in range(n):
-        t0 = clock()
-        log_q[k] = data.qpos
-        log_qd[k] = data.qvel
-        tq = clock()
-        mujoco.mj_step1(model, data)
-        tip = site_xpos[site]
-        rotation = site_xmat[site].reshape(3, 3)
-        mujoco.mj_objectVelocity(model, data, obj_site, site, velocity6, 0)
-        t1 = clock()
-        tip_phantom = tip - phantom_origin
-        wrench = tissue.wrench(BladeState(k * dt, tip_phantom, rotation,
-                                          velocity6[3:], velocity6[:3]), dt)
+        stamp = stamps[k]
+        stamp[0] = clock()
+        step1(model, data)
+        object_velocity(model, data, obj_site, site, velocity6, 0)
+        if phantom_rotation is None:
+            position = subtract(tip, phantom_origin, out=log_pose[k, :3])
+            blade = BladeState(k * dt, position, blade_rotation, linear, angular)
+        else:
+            dot(tip - phantom_origin, phantom_rotation, out=blade_position)  # R^T (p - o)
+            dot(phantom_rotation.T, blade_rotation, out=blade_frame)
+            dot(linear, phantom_rotation, out=blade_linear)
+            dot(angular, phantom_rotation, out=blade_angular)
+            log_pose[k, :3] = blade_position
+            blade = BladeState(k * dt, blade_position, blade_frame, blade_linear,
+                               blade_angular)
+        stamp[1] = clock()
+        wrench = tissue_wrench(blade, dt)
         force = wrench.force
-        xfrc[body, :3] = force
-        xfrc[body, 3:] = wrench.torque + cross3(tip - xipos[body], force)
-        t2 = clock()
-        if feed_load:
-            mujoco.mj_jacSite(model, data, jac_position, jac_rotation, mount)
-            np.dot(load_world, jacobian, out=load_torque)  # J^T W
-        controller.compute(data, reference.q[k], reference.qd[k], reference.qdd[k], tau,
-                           load_torque)
-        data.ctrl[:] = tau
-        t3 = clock()
-        mujoco.mj_step2(model, data)
-        t4 = clock()
-        # The sensors were evaluated at t_k inside mj_step2, before integrating.
-        mount_rotation = site_xmat[mount].reshape(3, 3)
-        weight_local = mount_rotation.T @ scalpel_weight
-        log_force[k] = -sensordata[fa:fa + 3] - weight_local
-        com_from_mount = mount_rotation.T @ (xipos[body] - site_xpos[mount])
-        log_torque[k] = -sensordata[ta:ta + 3] - cross3(com_from_mount, weight_local)
-        load_world[:3] = mount_rotation @ log_force[k]
-        load_world[3:] = mount_rotation @ log_torque[k]
-        log_pose[k, :3] = tip_phantom
-        mujoco.mju_mat2Quat(quat, site_xmat[site])
-        log_pose[k, 3:] = quat
-        log_tau[k] = tau
-        log_tissue[k] = force
+        if phantom_rotation is not None:
+            force = phantom_rotation @ force
+            torque = phantom_rotation @ wrench.torque
+        else:
+            torque = wrench.torque
+        xfrc_force[:] = force
+        subtract(tip, com, out=lever)
+        xfrc_torque[:] = torque + cross3(lever, force)
+        log_tissue[k] = wrench.force
         log_in[k] = wrench.in_tissue
-        t5 = clock()
-        part_ns["control"][k] = (t1 - tq) + (t3 - t2)
-        part_ns["tissue"][k] = t2 - t1
-        part_ns["mj_step"][k] = t4 - t3
-        part_ns["logging"][k] = (t5 - t4) + (tq - t0)
+        stamp[2] = clock()
+        if separate:
+            control_qpos[:] = qpos
+            control_qvel[:] = qvel
+            fwd_position(control_model, control_data)
+            fwd_velocity(control_model, control_data)
+        if feed_load:
+            jac_site(model, data, jac_position, jac_rotation, mount)
+            dot(load_neg_world, jacobian, out=feedforward)  # -J^T W
+            if joint_noise is not None:
+                feedforward -= joint_noise[k]
+            compute(control_data, reference_acceleration[k], command, feedforward)
+        else:
+            compute(control_data, reference_acceleration[k], command)
+        if delay:
+            ctrl[:] = previous
+            previous[:] = command
+        if friction is not None:
+            friction.opposing(qvel, qfrc_applied)
+        stamp[3] = clock()
+        step2(model, data)
+        stamp[4] = clock()
+        # The sensors were evaluated at t_k inside mj_step2, before integrating; the
+        # kinematics (site frames) are still those of t_k.
+        dot(weight, mount_rotation, out=weight_local)  # R^T m g
+        dot(compensation, weight_local, out=wrench_neg)
+        wrench_neg_force += sensor_force
+        wrench_neg_torque += sensor_torque
+        if ft_error is not None:
+            wrench_neg -= ft_error[k]
+        log_ft[k] = wrench_neg
+        dot(mount_rotation, wrench_neg_force, out=load_neg_force)
+        dot(mount_rotation, wrench_neg_torque, out=load_neg_torque)
+        if phantom_rotation is None:
+            mat2quat(log_pose[k, 3:], blade_xmat)
+        else:
+            mat2quat(log_pose[k, 3:], blade_frame.ravel())
+        get_state(model, data, log_state[k + 1], STATE_LOGGED)
         if bar is not None and k % 500 == 0:
             bar.update(min(500, n - k))
+    end = clock()
     wall_s = time.perf_counter() - wall_start
     if bar is not None:
         bar.close()
-    return ExecutionRecord(t=reference.t.copy(), q=log_q, qd=log_qd, tau=log_tau,
-                           pose_sim=log_pose, force=log_force, torque=log_torque,
-                           in_tissue=log_in, tau_initial=tau_initial,
-                           torque_saturated=controller.saturated, wall_s=wall_s,
-                           part_ns=part_ns, extra={"tissue_force": log_tissue})
+    nq, nv = model.nq, model.nv
+    tau = log_state[1:, nq + nv:nq + nv + model.nu]
+    saturated = controller.saturated(tau)
+    if saturated:
+        np.clip(tau, -controller.tau_max, controller.tau_max, out=tau)  # what the motors gave
+    ends = np.append(stamps[1:, 0], end)  # logging of tick k runs until tick k+1 starts
+    part_ns = {"control": (stamps[:, 1] - stamps[:, 0]) + (stamps[:, 3] - stamps[:, 2]),
+               "tissue": stamps[:, 2] - stamps[:, 1],
+               "mj_step": stamps[:, 4] - stamps[:, 3],
+               "logging": ends - stamps[:, 4]}
+    np.negative(log_ft, out=log_ft)
+    drawn = {"noise_seed": int(noise_seed), "ft_bias": errors.ft_bias.tolist()}
+    contiguous = np.ascontiguousarray
+    return ExecutionRecord(t=reference.t.copy(), q=contiguous(log_state[:n, :nq]),
+                           qd=contiguous(log_state[:n, nq:nq + nv]), tau=contiguous(tau),
+                           pose_sim=log_pose, force=contiguous(log_ft[:, :3]),
+                           torque=contiguous(log_ft[:, 3:]), in_tissue=log_in,
+                           tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
+                           part_ns=part_ns, extra={"tissue_force": log_tissue},
+                           report={"realism": {**realism.to_json(), **drawn}})
+
+
+SETTLE_S = 0.3  # [s] the robot holds q_ref[0] this long before the run (not ideal)
+
+
+def _settle(plant: Plant, data: mujoco.MjData, control_data: mujoco.MjData,
+            controller: JointImpedanceController, q0: FloatArray,
+            friction: FrictionTorque | None, previous: FloatArray | None) -> FloatArray:
+    """Hold ``q0`` under the controller for :data:`SETTLE_S` before the run starts.
+
+    A real robot has been holding its start pose under the same controller before
+    a motion begins: at t_0 it is at rest in the closed loop's equilibrium, its
+    static error (the plant's gravity is not the model's: ~0.2 mrad at 20 Hz) already
+    taken up. Without this the run would start with the model's gravity torque on
+    the lighter plant and a spurious transient at t_0. No tissue and no measured
+    load here (the blade is in free space). ``previous`` is the delay buffer (None:
+    no delay), updated in place. Returns the torque the motors apply at the end
+    [N m], the run's tau before its first tick.
+    """
+    model, control_model = plant.model, plant.controller_model
+    zero = np.zeros(model.nv)
+    hold = controller.reference_acceleration(
+        JointReference(np.zeros(1), q0[None, :], zero[None, :], zero[None, :]))[0]
+    command = np.zeros(model.nu)
+    for _ in range(round(SETTLE_S / model.opt.timestep)):
+        mujoco.mj_step1(model, data)
+        if plant.separate:
+            control_data.qpos[:] = data.qpos
+            control_data.qvel[:] = data.qvel
+            mujoco.mj_fwdPosition(control_model, control_data)
+            mujoco.mj_fwdVelocity(control_model, control_data)
+        controller.compute(control_data, hold, command)
+        if previous is not None:
+            data.ctrl[:] = previous
+            previous[:] = command
+        else:
+            data.ctrl[:] = command
+        if friction is not None:
+            friction.opposing(data.qvel, data.qfrc_applied)
+        mujoco.mj_step2(model, data)
+    return np.clip(data.ctrl, -controller.tau_max, controller.tau_max)
+
+
+def _compensation_matrix(model: mujoco.MjModel, mount: int, body: int) -> FloatArray:
+    """(6, 3) G = [I; [c]x]: the weight w (blade axes) at the mount as a wrench there.
+
+    c = R_body_mount^T (com - p_mount) is the scalpel's centre of mass from the mount
+    in the mount's (blade) axes.
+    """
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, model.site_quat[mount])
+    c = rotation.reshape(3, 3).T @ (model.body_ipos[body] - model.site_pos[mount])
+    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    return np.vstack([np.eye(3), skew])
 
 
 def cross3(a: FloatArray, b: FloatArray) -> FloatArray:

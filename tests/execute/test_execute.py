@@ -59,10 +59,14 @@ def test_example_executes_faithfully(example_run: tuple[int, Path]) -> None:
                                                   "jerk", "torque", "torque_rate"}
     assert report["limits"]["ok"] and not report["limits"]["violations"]
     assert max(report["limits"]["max_ratio"].values()) < 1.0
-    # Accuracy targets: IK <= 0.05 mm / 0.05 deg; free-space execution <= 0.1 mm.
+    # Accuracy targets: IK <= 0.05 mm / 0.05 deg; execution in the default lab realism
+    # (friction, delay, model error: issue 12) under the 1 mm IK tolerance, free space
+    # and in the tissue. (The ideal realism's micrometre tracking: tests/sim.)
     assert report["ik"]["position_error_mm"]["max"] <= 0.05
     assert report["ik"]["orientation_error_deg"]["max"] <= 0.05
-    assert report["execution"]["free_space"]["position_error_mm"]["max"] <= 0.1
+    assert report["realism"]["name"] == "lab"
+    assert report["execution"]["free_space"]["position_error_mm"]["max"] < 1.0
+    assert report["execution"]["in_tissue"]["position_error_mm"]["max"] < 1.0
     # The blade cut the tissue with physical forces (DESIGN: a few N, peaks < 10 N).
     assert 0.5 < report["force"]["cutting_direction"]["mean_N"] < 6.0
     assert report["force"]["peak_N"] < 10.0
@@ -90,8 +94,9 @@ def test_example_log_contract_and_limits(example_run: tuple[int, Path]) -> None:
     assert_within_velocity_limits(log["qd_ref"])
     assert_within_velocity_limits(log["qd"])
     assert np.all(np.abs(log["tau"]) <= LIMITS.tau_max)
-    # The blade ends where the plan ends; the robot starts at home.
-    assert np.linalg.norm(log["pose_sim"][-1, :3] - log["pose_cmd"][-1, :3]) < 1e-4
+    # The blade ends where the plan ends (to the lab plant's static error under the
+    # model's gravity, a fraction of a millimetre); the robot starts at home.
+    assert np.linalg.norm(log["pose_sim"][-1, :3] - log["pose_cmd"][-1, :3]) < 1e-3
 
 
 def _perturbed(depth_amplitude: float, frequency_hz: float, pitch_offset_deg: float,
@@ -134,10 +139,12 @@ def test_perturbed_family_stays_inside_limits(amplitude_mm: float, frequency_hz:
     result = execute_trajectory(trajectory)
     _assert_run_within_limits(result)
     assert result.report["ik"]["position_error_mm"]["max"] <= 0.05
-    # The blade follows the perturbation: its depth swings by the commanded amount.
+    # The blade follows the perturbation: its depth swings by the commanded amount, to
+    # the lab realism's tracking error (friction, delay, model error: ~0.3 mm, under
+    # half the smallest 1 mm swing).
     z_sim = result.log["pose_sim"][:, 2]
     z_cmd = result.log["pose_cmd"][:, 2]
-    assert np.abs(z_sim - z_cmd).max() < 1e-4
+    assert np.abs(z_sim - z_cmd).max() < 0.5e-3
 
 
 def test_both_ik_backends_agree_on_the_example() -> None:
