@@ -117,6 +117,9 @@ def run_place(args: argparse.Namespace) -> int:
               f" {fmt(joint, '12.3f')} {fmt(reach, '11.1f')} {fmt(sigma, '10.4f')}  "
               f"{status[:100]}")
     if result.best is None or result.best.config is None:
+        for candidate in result.failures[:search.report_count]:
+            print(f"{candidate.x:8.3f} {candidate.y:8.3f} {np.degrees(candidate.yaw):10.1f}  "
+                  f"failed screening: {candidate.reason}")
         print(f"no placement in the region works: {args.output} not written")
         from cutctl.errors import ExecutionRefused
 

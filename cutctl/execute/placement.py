@@ -137,6 +137,7 @@ class PlacementResult:
         screening_s: Wall time of stage 1 [s].
         checking_s: Wall time of stage 2 [s].
         checked: Candidates fully checked.
+        failures: Candidates that failed screening, with their reasons.
     """
 
     best: Candidate | None
@@ -146,6 +147,7 @@ class PlacementResult:
     screening_s: float
     checking_s: float
     checked: int = 0
+    failures: list[Candidate] = field(default_factory=list)
 
 
 def key_pose_indices(trajectory: Trajectory, count: int = KEY_POSE_COUNT) -> np.ndarray:
@@ -181,7 +183,7 @@ def screen_candidate(panda: PandaModel, base: SceneConfig, candidate: Candidate,
     try:
         config = resolve_scene_config(panda, config)
     except ConfigError as exc:
-        candidate.reason = str(exc).split(": ", 2)[-1]
+        candidate.reason = str(exc).split(": ", 1)[-1]  # without "config <source>: "
         return candidate
     candidate.config = config
     data = panda.model.createData()
@@ -254,4 +256,5 @@ def search_placement(trajectory: Trajectory, panda: PandaModel, base: SceneConfi
     return PlacementResult(best=accepted[0] if accepted else None, ranked=accepted + rest,
                            evaluated=len(candidates), screened_ok=len(screened),
                            screening_s=screening_s, checking_s=checking_s,
-                           checked=len(checked))
+                           checked=len(checked),
+                           failures=[c for c in candidates if c.screening_margin is None])

@@ -95,6 +95,9 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
                         help="differential IK backend of the executions (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default=None,
                         help="tissue model of the executions (default: cutting)")
+    from cutctl.execute.check import add_scene_argument
+
+    add_scene_argument(parser)
     parser.add_argument("--realism", choices=REALISM_NAMES, default="lab",
                         help="realism of the simulated executions: lab (identified Panda "
                              "with friction and delay, noisy sensors seeded by each trial's "
@@ -111,7 +114,12 @@ def _trial_settings(args: argparse.Namespace) -> TrialSettings:
         options["ik_backend"] = args.ik
     if args.tissue is not None:
         options["tissue"] = args.tissue
+    if args.scene is not None:  # refuse a bad scene now (exit 2), not in every trial
+        from cutctl.execute.check import load_scene_file
+
+        load_scene_file(args.scene)
     return TrialSettings(model=args.model, nominal=args.nominal, execute_options=options,
+                         scene=None if args.scene is None else str(Path(args.scene).resolve()),
                          realism=args.realism)
 
 

@@ -18,7 +18,8 @@ header also records, as hex SHA-256 digests (:func:`input_digests`):
   ``robots/scalpel.toml``, ``scene.toml``, ``tissue.toml``, ``realism.toml`` and
   ``panda_dynamics.toml`` (scalpel geometry, phantom placement and home, tissue
   parameters, the realism profiles and the identified Panda of the lab plant), and
-  the cutctl version. The realism profile a run uses is in its trial settings.
+  the cutctl version. The realism profile a run uses is in its trial settings. A
+  ``--scene FILE`` takes the place of ``scene.toml`` (its bytes are hashed instead).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def input_digests(settings: TrialSettings) -> dict[str, str]:
         "nominal_sha256": _nominal_sha256(settings.nominal),
         "force_model_settings_sha256": json_sha256(default_settings().to_json()),
         "human_data_sha256": file_sha256(HUMAN_EXCISIONS_PATH, "human reference data"),
-        "robot_config_sha256": _robot_config_sha256(),
+        "robot_config_sha256": _robot_config_sha256(getattr(settings, "scene", None)),
     }
 
 
@@ -105,12 +106,15 @@ ROBOT_CONFIG_FILES = ("scalpel.toml", "scene.toml", "tissue.toml", "realism.toml
                       "panda_dynamics.toml")
 
 
-def _robot_config_sha256() -> str:
+def _robot_config_sha256(scene_file: str | None = None) -> str:
+    """Digest of the robot configuration; ``scene_file`` (``--scene``) replaces scene.toml."""
     from cutctl import __version__
     from cutctl.paths import ROBOTS_DIR
 
     parts = {name: file_sha256(ROBOTS_DIR / name, "robot configuration")
              for name in ROBOT_CONFIG_FILES}
+    if scene_file is not None:
+        parts["scene.toml"] = file_sha256(scene_file, "scene")
     parts["cutctl_version"] = __version__
     return json_sha256(parts)
 

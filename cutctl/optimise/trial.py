@@ -39,17 +39,20 @@ class TrialSettings:
             (empty: its defaults).
         realism: Realism profile of the simulated executions, "lab" or "ideal"
             (:mod:`cutctl.sim.realism`); each trial seeds the sensor noise with its seed.
+        scene: Scene TOML placing the phantom (``--scene``; None: ``robots/scene.toml``).
     """
 
     model: str | None = None
     nominal: str | None = None
     execute_options: Mapping[str, Any] = field(default_factory=dict)
     realism: str = "lab"
+    scene: str | None = None
 
     def to_json(self) -> dict[str, Any]:
         """JSON-able form (journal headers compare it)."""
         return {"model": self.model, "nominal": self.nominal,
-                "execute_options": dict(self.execute_options), "realism": self.realism}
+                "execute_options": dict(self.execute_options), "realism": self.realism,
+                **({"scene": self.scene} if self.scene is not None else {})}
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,8 @@ def run_trial(rho: float, seed: int, settings: TrialSettings) -> TrialResult:
                                          nominal=_nominal(settings.nominal))
         options = ExecuteOptions(**{"realism": settings.realism, "noise_seed": int(seed),
                                     **dict(settings.execute_options)})
-        execution = execute_trajectory(trajectory, options)
+        panda, scene = _scene(settings.scene)
+        execution = execute_trajectory(trajectory, options, panda=panda, scene=scene)
         if not execution.ok:
             error = execution.report.get("error") or "execution failed"
             return _failed(rho, seed, str(error), start)
@@ -129,6 +133,14 @@ def _model(path: str | None) -> BehaviourModel | None:
     from cutctl.skill.model import load_model
 
     return None if path is None else load_model(path)
+
+
+@lru_cache(maxsize=4)
+def _scene(path: str | None) -> tuple[Any, Any]:
+    """The Panda model and MuJoCo scene placed by ``path`` (None: the default), once."""
+    from cutctl.execute.check import load_scene_file
+
+    return load_scene_file(path)
 
 
 @lru_cache(maxsize=4)
