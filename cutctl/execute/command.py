@@ -41,7 +41,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="task limit on the blade speed during the cut [m/s]")
     parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
                         help="refuse if the IK blade error exceeds this [mm] (default 1)")
-    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--no-plots", action="store_true",
+                        help="skip the PNG plots and the keyframe strip")
+    parser.add_argument("--video", action="store_true",
+                        help="also render DIR/excision.mp4 once the run ends (cutctl render)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     from cutctl.fci.cli import add_robot_arguments
 
@@ -76,6 +79,10 @@ def run_execute(args: argparse.Namespace) -> int:
         probe.unlink()
     except OSError as exc:
         raise InputError(f"--out {args.out}: cannot write there ({exc.strerror})") from exc
+    if args.video:  # no OpenGL here: exit 2 now, not after the simulation
+        from cutctl.render.command import require_gl
+
+        require_gl()
 
     from cutctl.execute.outputs import write_outputs
     from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
@@ -113,6 +120,10 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.files import save_json_atomic
 
     save_json_atomic(args.out / "report.json", result.report)
+    if args.video and "q_ref" in result.log:
+        from cutctl.render.command import render_after_execute
+
+        render_after_execute(args.out, quiet=args.quiet)
     if not args.quiet:
         print(summarise_execution(result.report))
         if margins_summary(result.report):

@@ -58,7 +58,11 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True) ->
 
             written.extend(plot_execution(result.log, out_dir,
                                           refusal=refusal_marks(result.report)))
-    for stale in (out_dir / "log.npz", *(out_dir / name for name in PLOT_FILES)):
+            from cutctl.render.keyframes import keyframes_output
+
+            written.extend(keyframes_output(result.log, result.report, out_dir))
+    for stale in (out_dir / "log.npz", out_dir / "keyframes.png",
+                  *(out_dir / name for name in PLOT_FILES)):
         if stale not in written:
             stale.unlink(missing_ok=True)
     save_json_atomic(out_dir / "report.json", result.report)

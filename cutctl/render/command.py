@@ -87,3 +87,37 @@ def run_view(args: argparse.Namespace) -> int:
     view_replay(replay, speed=args.speed, loop=args.loop)
     print("viewer closed", file=sys.stderr)
     return 0
+
+
+def require_gl() -> None:
+    """Fail early (before a simulation) when no OpenGL context can be made here.
+
+    Raises:
+        RenderError: No EGL, OSMesa or display (exit 2, one line).
+    """
+    from cutctl.render.gl import make_gl_context
+
+    context, _ = make_gl_context(16, 16)
+    context.free()
+
+
+def render_after_execute(out_dir: Path, quiet: bool = False) -> Path | None:
+    """``execute --video``: render ``out_dir/excision.mp4`` with the defaults of ``render``.
+
+    A failure to render prints one line on stderr and leaves the run's outputs as they
+    are; returns the video's path, or None.
+    """
+    from cutctl.errors import CutctlError
+    from cutctl.render.replay import load_replay
+    from cutctl.render.video import render_video
+
+    output = out_dir / DEFAULT_VIDEO_NAME
+    try:
+        stats = render_video(load_replay(out_dir), output)
+    except CutctlError as exc:
+        print(f"cutctl: warning: no video: {exc}", file=sys.stderr)
+        return None
+    if not quiet:
+        print(f"video {output}: {stats.frames} frames, {stats.bytes / 1e6:.2f} MB, "
+              f"{stats.realtime_factor:.2f}x real time")
+    return output

@@ -22,7 +22,7 @@ def hud_text(replay: Replay, index: int) -> tuple[str, str]:
               replay.phase_label(index),
               f"{rho}, {seed}",
               f"{replay.force_magnitude(index):5.2f} N" if replay.force is not None else "-",
-              f"{error:5.2f} mm" if error is not None else "-"]
+              f"{error:6.3f} mm" if error is not None else "-"]
     return "\n".join(labels), "\n".join(values)
 
 

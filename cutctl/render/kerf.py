@@ -3,14 +3,14 @@
 The kerf is the blade's path in the tissue projected onto the surface: the tip
 positions ``pose[:, :2]`` (phantom frame) of every in-tissue run, at z = 0. Each run
 is thinned to points at least ``spacing`` apart along the path (and keeps its last
-point), so a replay draws a few hundred short capsules, not thousands. At sample i
-the kerf holds every run's points up to i, plus the tip's own surface point while it
-is in the tissue, so the line grows smoothly with the blade.
+point), so a replay draws about a hundred thin flat boxes (cheap for a software
+rasteriser, unlike capsules), not thousands. At sample i the kerf holds every run's
+points up to i, plus the tip's own surface point while it is in the tissue, so the
+line grows smoothly with the blade.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import mujoco
@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 from cutctl.render.replay import in_tissue_runs
 from cutctl.spatial import FloatArray
 
-KERF_SPACING_M = 0.0004  # [m] thinning of the kerf polyline
-KERF_RADIUS_M = 0.00045  # [m] drawn half-width of the kerf line
+KERF_SPACING_M = 0.0008  # [m] thinning of the kerf polyline
+KERF_HALF_WIDTH_M = 0.0004  # [m] drawn half-width of the kerf line
 KERF_LIFT_M = 0.0001  # [m] above the surface (no z-fighting with the phantom's top)
 KERF_RGBA = np.array([0.45, 0.02, 0.04, 1.0], dtype=np.float32)
 
@@ -99,21 +99,55 @@ def init_user_geom(geom: mujoco.MjvGeom, geom_type: mujoco.mjtGeom,
     geom.label = ""
 
 
-def add_capsule_polyline(scene: mujoco.MjvScene, points_world: FloatArray, radius: float,
-                         rgba: NDArray[np.float32]) -> int:
-    """Append a polyline of capsules to a scene's geoms; returns how many were added.
+def segment_boxes(points_world: FloatArray, half_width: float, half_height: float
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Thin flat boxes along a polyline, vectorised: (centres, rotations, half-sizes).
 
-    Stops silently when the scene's ``maxgeom`` is reached.
+    Segment a -> b is a box centred at (a + b)/2 with x along b - a (half-length
+    |b - a|/2 + ``half_width``, so consecutive boxes overlap at the joints), z along
+    the world's z made orthogonal to x, y = z × x.
+
+    Returns:
+        (n, 3) centres [m], (n, 9) row-major rotations, (n, 3) half-sizes [m] for the
+        n segments of non-zero length.
     """
-    added = 0
-    for a, b in itertools.pairwise(points_world):
-        if scene.ngeom >= scene.maxgeom:
-            break
-        if np.linalg.norm(b - a) < 1e-9:
-            continue
+    points = np.asarray(points_world, dtype=float)
+    along = np.diff(points, axis=0)
+    length = np.linalg.norm(along, axis=1)
+    keep = length > 1e-9
+    along, length = along[keep], length[keep]
+    centre = 0.5 * (points[:-1] + points[1:])[keep]
+    x_axis = along / length[:, None]
+    z_axis = np.array([0.0, 0.0, 1.0]) - x_axis[:, 2:3] * x_axis
+    z_norm = np.linalg.norm(z_axis, axis=1)
+    vertical = z_norm < 1e-9
+    z_axis[vertical] = [1.0, 0.0, 0.0]
+    z_norm[vertical] = 1.0
+    z_axis /= z_norm[:, None]
+    y_axis = np.cross(z_axis, x_axis)
+    rotation = np.stack([x_axis, y_axis, z_axis], axis=2).reshape(-1, 9)
+    size = np.column_stack([0.5 * length + half_width, np.full(len(length), half_width),
+                            np.full(len(length), half_height)])
+    return centre, rotation, size
+
+
+def add_box_polyline(scene: mujoco.MjvScene, points_world: FloatArray, half_width: float,
+                     rgba: NDArray[np.float32], half_height: float = 0.0001) -> int:
+    """Append a polyline of thin flat boxes (:func:`segment_boxes`) to a scene's geoms.
+
+    Boxes (12 triangles) rather than capsules: far cheaper for a software rasteriser.
+    Stops silently when the scene's ``maxgeom`` is reached.
+
+    Returns:
+        How many boxes were added.
+    """
+    centres, rotations, sizes = segment_boxes(points_world, half_width, half_height)
+    count = min(len(centres), scene.maxgeom - scene.ngeom)
+    for k in range(count):
         geom = scene.geoms[scene.ngeom]
-        init_user_geom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, rgba)
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
+        init_user_geom(geom, mujoco.mjtGeom.mjGEOM_BOX, rgba)
+        geom.size = sizes[k]
+        geom.pos = centres[k]
+        geom.mat = rotations[k].reshape(3, 3)
         scene.ngeom += 1
-        added += 1
-    return added
+    return max(count, 0)

@@ -12,17 +12,21 @@ the kerf opened so far, the force arrow and a label (moment, time, |F|).
 
 from __future__ import annotations
 
+import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from cutctl.errors import RenderError
 from cutctl.files import atomic_path
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
-from cutctl.render.replay import CUT_PHASE, Replay, in_tissue_runs
-from cutctl.robot.scene import Scene
+from cutctl.render.replay import CUT_PHASE, Replay, in_tissue_runs, replay_from_log
+from cutctl.robot.scene import Scene, build_scene
 
 KEYFRAMES_FILE = "keyframes.png"
 TILE_SIZE = (480, 360)  # [px] width, height of one tile
@@ -56,6 +60,7 @@ def render_keyframes(replay: Replay, tile_size: tuple[int, int] = TILE_SIZE,
     width, height = tile_size
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     tiles = []
+    scene = scene or build_scene(config=replay.scene_config, visual=True)
     with RunRenderer(width, height, camera, scene=scene) as renderer:
         for label, index in keyframe_samples(replay):
             overlay = FrameOverlay(
@@ -78,3 +83,27 @@ def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None) -> f
     with atomic_path(path) as tmp:
         Image.fromarray(strip).save(tmp, format="PNG", compress_level=4)
     return time.perf_counter() - start
+
+
+def keyframes_output(log: Mapping[str, np.ndarray], report: dict[str, Any],
+                     out_dir: Path) -> list[Path]:
+    """The keyframe strip of an ``execute`` output (the hook of :mod:`cutctl.execute.outputs`).
+
+    Writes ``out_dir/keyframes.png`` and records its cost in
+    ``report["timing"]["stages"]["keyframes_s"]``. Without OpenGL it prints one line on
+    stderr and writes nothing, so the run's other outputs are unaffected.
+
+    Returns:
+        The paths written (empty when it could not render).
+    """
+    path = Path(out_dir) / KEYFRAMES_FILE
+    try:
+        replay = replay_from_log(log, report, path="log")
+        seconds = write_keyframes(replay, path)
+    except RenderError as exc:
+        print(f"cutctl: warning: no keyframe strip: {exc}", file=sys.stderr)
+        return []
+    timing = report.setdefault("timing", {})
+    if isinstance(timing, dict):
+        timing.setdefault("stages", {})["keyframes_s"] = seconds
+    return [path]

@@ -6,7 +6,7 @@ offscreen framebuffer and an ``MjvScene``. For frame k (log sample i):
 
 1. ``qpos = q[i]``, ``mj_kinematics`` (positions only: a replay needs no dynamics);
 2. ``mjv_updateScene`` from the named camera, then user geoms appended to the scene:
-   the kerf (:mod:`cutctl.render.kerf`) as capsules on the phantom's top face, and
+   the kerf (:mod:`cutctl.render.kerf`) as thin boxes on the phantom's top face, and
    the force arrow at the blade tip (lifted to just above the surface while the tip is
    in the tissue), f_world = R_world_blade f_blade (the log's
    force is in the blade frame), of length ``ARROW_M_PER_N`` · |f|;
@@ -26,11 +26,11 @@ from numpy.typing import NDArray
 from cutctl.errors import InputError, RenderError
 from cutctl.render.gl import make_gl_context
 from cutctl.render.kerf import (
+    KERF_HALF_WIDTH_M,
     KERF_LIFT_M,
-    KERF_RADIUS_M,
     KERF_RGBA,
     KerfPath,
-    add_capsule_polyline,
+    add_box_polyline,
     init_user_geom,
 )
 from cutctl.robot.scene import Scene, build_scene
@@ -79,6 +79,7 @@ class RunRenderer:
         height: Frame height [px].
         camera: One of :data:`cutctl.robot.scene_visual.CAMERA_NAMES`.
         scene: A ``build_scene(visual=True)`` scene (built from ``robots/`` if None).
+        shadows: Draw the key light's shadows (about twice the frame time).
 
     Raises:
         InputError: Unknown camera, or a frame larger than the offscreen buffer.
@@ -86,7 +87,7 @@ class RunRenderer:
     """
 
     def __init__(self, width: int, height: int, camera: str = "overview",
-                 scene: Scene | None = None) -> None:
+                 scene: Scene | None = None, shadows: bool = False) -> None:
         if camera not in CAMERA_NAMES:
             raise InputError(f"--camera {camera}: unknown, choose one of "
                              f"{', '.join(CAMERA_NAMES)}")
@@ -107,6 +108,9 @@ class RunRenderer:
             self._gl.free()
             raise RenderError(f"OpenGL ({self.backend}) cannot render: {exc}") from exc
         self._vscene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + MAX_USER_GEOMS)
+        # Shadows double the frame time of a software rasteriser (and alias on the thin
+        # blade); floor reflections are off in the model's materials.
+        self._vscene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self._option = mujoco.MjvOption()
         self._option.sitegroup[:] = 0  # the blade, mount and phantom sites: not drawn
         self._camera = mujoco.MjvCamera()
@@ -140,7 +144,7 @@ class RunRenderer:
                                mujoco.mjtCatBit.mjCAT_ALL, self._vscene)
         if overlay is not None:
             for line in overlay.kerf_lines:
-                add_capsule_polyline(self._vscene, line, KERF_RADIUS_M, KERF_RGBA)
+                add_box_polyline(self._vscene, line, KERF_HALF_WIDTH_M, KERF_RGBA)
             if overlay.force_blade is not None:
                 self._add_force_arrow(overlay.force_blade)
         mujoco.mjr_render(self._rect, self._vscene, self._context)

@@ -1,7 +1,8 @@
 """A run directory read for replay: joint angles, blade poses, force, phases, the HUD's labels.
 
 Reads ``RUN_DIR/log.npz`` (DESIGN.md keys, 1 kHz) and, if present, ``report.json``
-(``trajectory.rho`` / ``trajectory.seed`` for the HUD). A simulated or robot run has
+(``trajectory.rho`` / ``trajectory.seed`` for the HUD, ``scene`` for the phantom's
+placement). A simulated or robot run has
 ``q`` (measured); a run refused after IK has only ``q_ref`` and ``pose_ik``, which are
 replayed instead (no force, no tissue contact). Frames of a video are taken at the
 log sample nearest to ``t_k = t_0 + k / fps``, k = 0 .. n - 1 with
@@ -11,14 +12,17 @@ n = max(1, round((t_end - t_0) · fps)): one frame per 1/fps of log time.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cutctl.errors import InputError
 from cutctl.files import load_npz
+from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.spatial import FloatArray
 
 # Phase codes of the log's ``phase`` key (cutctl.motion.timed: DWELL..RETRACT); the
@@ -42,6 +46,7 @@ class Replay:
         rho: Behaviour parameter of the trajectory, or None.
         seed: Its random seed, or None.
         measured: True if ``q`` is measured (a run), False if it is the reference.
+        scene_config: The phantom placement of the run (None: ``robots/scene.toml``).
     """
 
     t: FloatArray
@@ -54,6 +59,7 @@ class Replay:
     rho: float | None
     seed: int | None
     measured: bool
+    scene_config: SceneConfig | None = None
 
     @property
     def duration(self) -> float:
@@ -106,7 +112,7 @@ def in_tissue_runs(in_tissue: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def _array(log: dict[str, np.ndarray], key: str, shape_tail: tuple[int, ...], m: int,
+def _array(log: Mapping[str, np.ndarray], key: str, shape_tail: tuple[int, ...], m: int,
            path: Path) -> FloatArray:
     value = np.asarray(log[key])
     if value.shape != (m, *shape_tail) or not np.issubdtype(value.dtype, np.number):
@@ -130,6 +136,21 @@ def load_replay(run_dir: Path) -> Replay:
         raise InputError(f"RUN_DIR {run_dir}: no such directory")
     path = run_dir / "log.npz"
     log = load_npz(path, what="log")
+    try:
+        report = json.loads((run_dir / "report.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        report = {}
+    return replay_from_log(log, report if isinstance(report, dict) else {}, path)
+
+
+def replay_from_log(log: Mapping[str, np.ndarray], report: Mapping[str, Any],
+                    path: Path | str = "log") -> Replay:
+    """A replay of in-memory log arrays and report (``path`` names them in errors).
+
+    Raises:
+        InputError: As :func:`load_replay`.
+    """
+    path = Path(path)
     if "t" not in log:
         raise InputError(f"{path}: key 't' missing")
     t = np.asarray(log["t"], dtype=np.float64)
@@ -152,20 +173,44 @@ def load_replay(run_dir: Path) -> Replay:
     phase = None
     if "phase" in log:
         phase = _array(log, "phase", (), m, path).astype(np.int64)
-    rho, seed = _trajectory_labels(run_dir / "report.json")
+    rho, seed = _trajectory_labels(report)
     return Replay(
         t=t, q=_array(log, q_key, (7,), m, path), pose=_array(log, pose_key, (7,), m, path),
         pose_cmd=_array(log, "pose_cmd", (7,), m, path) if "pose_cmd" in log else None,
         force=_array(log, "force", (3,), m, path) if "force" in log else None,
-        in_tissue=in_tissue, phase=phase, rho=rho, seed=seed, measured=measured)
+        in_tissue=in_tissue, phase=phase, rho=rho, seed=seed, measured=measured,
+        scene_config=scene_config_of(report))
 
 
-def _trajectory_labels(report_path: Path) -> tuple[float | None, int | None]:
-    """rho and seed from report.json's ``trajectory`` section (None when absent)."""
+def scene_config_of(report: Mapping[str, Any]) -> SceneConfig | None:
+    """The phantom placement a run used, from report.json's ``scene`` section.
+
+    The section's file is read if it still exists (else ``robots/scene.toml``), then
+    the recorded ``phantom_position_m`` and ``phantom_yaw_deg`` are applied, so the
+    replay draws the phantom where the run had it. None without a section (defaults).
+    """
+    section = report.get("scene")
+    if not isinstance(section, dict):
+        return None
+    source = section.get("file")
     try:
-        section = json.loads(report_path.read_text()).get("trajectory") or {}
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError):
-        return None, None
+        config = load_scene_config(source if isinstance(source, str) and Path(source).is_file()
+                                   else None)
+    except InputError:
+        config = load_scene_config()
+    changes: dict[str, Any] = {}
+    position = section.get("phantom_position_m")
+    if isinstance(position, list) and len(position) == 3:
+        changes["phantom_position"] = np.asarray(position, dtype=np.float64)
+    yaw = section.get("phantom_yaw_deg")
+    if isinstance(yaw, int | float) and any(f.name == "phantom_yaw" for f in fields(config)):
+        changes["phantom_yaw"] = float(np.radians(yaw))
+    return replace(config, **changes) if changes else config
+
+
+def _trajectory_labels(report: Mapping[str, Any]) -> tuple[float | None, int | None]:
+    """rho and seed from report.json's ``trajectory`` section (None when absent)."""
+    section = report.get("trajectory") or {}
     rho = section.get("rho") if isinstance(section, dict) else None
     seed = section.get("seed") if isinstance(section, dict) else None
     return (float(rho) if isinstance(rho, int | float) else None,

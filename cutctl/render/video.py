@@ -23,7 +23,7 @@ from cutctl.render.hud import frame_overlay
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import RunRenderer
 from cutctl.render.replay import Replay
-from cutctl.robot.scene import Scene
+from cutctl.robot.scene import Scene, build_scene
 
 MAX_SIZE_PX = 3840
 MAX_FPS = 240.0
@@ -101,6 +101,7 @@ def render_video(replay: Replay, output: Path, fps: float = 30.0,
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     samples = replay.frame_samples(fps)
     render_times = []
+    scene = scene or build_scene(config=replay.scene_config, visual=True)
     with RunRenderer(width, height, camera, scene=scene) as renderer, \
             atomic_path(output) as tmp:
         writer = imageio_ffmpeg.write_frames(

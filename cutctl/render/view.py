@@ -17,10 +17,10 @@ import numpy as np
 
 from cutctl.render.hud import hud_text
 from cutctl.render.kerf import (
+    KERF_HALF_WIDTH_M,
     KERF_LIFT_M,
-    KERF_RADIUS_M,
     KERF_RGBA,
-    add_capsule_polyline,
+    add_box_polyline,
     init_user_geom,
     kerf_path,
 )
@@ -84,7 +84,7 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
                 user.ngeom = 0
                 for line in kerf.polylines_at(index):
                     world = np.asarray(scene.config.transform_phantom_to_world(line + lift))
-                    add_capsule_polyline(user, world, KERF_RADIUS_M, KERF_RGBA)
+                    add_box_polyline(user, world, KERF_HALF_WIDTH_M, KERF_RGBA)
                 if replay.force is not None and user.ngeom < user.maxgeom:
                     tip = data.site_xpos[scene.blade_site_id].copy()
                     rotation = data.site_xmat[scene.blade_site_id].reshape(3, 3)

@@ -177,7 +177,7 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
     spec.add_texture(name="grid_tex", type=mujoco.mjtTexture.mjTEXTURE_2D,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
                      rgb1=[0.32, 0.34, 0.38], rgb2=[0.27, 0.29, 0.33])
-    floor = spec.add_material(name="floor", texrepeat=[8, 8], reflectance=0.05)
+    floor = spec.add_material(name="floor", texrepeat=[8, 8])  # no reflection: a 2nd pass
     floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid_tex"
     spec.add_material(name="table", rgba=[0.55, 0.57, 0.6, 1], specular=0.3, shininess=0.3)
     spec.add_material(name="panda_white", rgba=_PANDA_WHITE, specular=0.4, shininess=0.5)
@@ -229,7 +229,9 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.visual.headlight.diffuse = [0.25, 0.25, 0.25]
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
     spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
-    spec.visual.quality.shadowsize = 2048
+    spec.visual.quality.shadowsize = 2048  # shadows are off in videos (renderer flag)
+    spec.visual.quality.numslices = 16  # the handle capsule: fewer triangles
+    spec.visual.quality.numstacks = 8
     spec.visual.quality.offsamples = 0  # no MSAA: 3-4x the software-GL frame time
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=384,
