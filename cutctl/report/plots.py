@@ -139,14 +139,18 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         ax.set_ylim(-1.1, 1.1)
         _shade_tissue(ax, t, in_tissue)
         _mark_refusal(ax, refusal, label=i == 1)
-    if refusal:
-        axes[1].legend(fontsize=7, loc="lower left")
+    if refusal:  # a legend of the refusal marks alone (the joints have theirs above)
+        handles, labels = axes[1].get_legend_handles_labels()
+        marks = [(h, lbl) for h, lbl in zip(handles, labels, strict=True)
+                 if not lbl.startswith("joint")]
+        axes[1].legend(*zip(*marks, strict=True), fontsize=7, loc="lower left")
     axes[0].set_ylabel("(q - q_mid) / half range")
     axes[1].set_ylabel("qd / qd_max")
     axes[1].set_xlabel("t [s]")
     axes[0].legend(fontsize=7, ncol=7, loc="lower center")
     axes[0].set_title("joint positions and velocities against the Franka limits (red); "
-                      "solid q_ref, dotted simulated")
+                      + ("solid q_ref, dotted simulated" if "q" in log
+                         else "q_ref (nothing simulated)"))
     fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
     written.append(_save(plt, fig, out_dir / "joints.png"))
 
