@@ -382,7 +382,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     sim_check = check_joint_motion(t, record.q, record.qd, source=f"{executor.name} execution",
                                    limits=panda.limits, derivatives=("velocity",))
     torque_check = check_torques(t, record.tau, record.tau_initial, limits=panda.limits,
-                                 rate_of=record.extra.get("tau_desired"))
+                                 rate_of=record.extra.get("tau_desired"),
+                                 rate_binds=record.report.get("torque_rate_binds", True))
     limits = reference_check.merge(torque_check).merge(sim_check)
     report["limits"] = limits.to_json()
     report["limits"]["simulated"] = sim_check.to_json()

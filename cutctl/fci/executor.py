@@ -342,6 +342,12 @@ class FciExecutor:
         force, torque = wrench_at_mount_in_blade(self.panda, q, session.wrench[excision],
                                                  stiffness_frame)
         before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
+        extra = {"command_success_rate": session.success_rate[excision].copy()}
+        torque_mode = self.settings.control == "torque"
+        if torque_mode:  # the FCI's torque-rate condition binds tau_J_d, cutctl's command
+            extra["tau_desired"] = session.tau_desired[excision].copy()
+        # (position mode: the robot's own controller makes the torques; their rate is
+        # reported from the measured tau_J, not held against cutctl's command.)
         return ExecutionRecord(
             t=reference.t[:m].copy(), q=q, qd=session.qd[excision].copy(),
             tau=session.tau[excision].copy(), pose_sim=pose, force=force, torque=torque,
@@ -351,9 +357,7 @@ class FciExecutor:
             wall_s=float(sum(ns[excision].sum() for ns in session.part_ns.values()) / 1e9),
             part_ns={part: ns[excision].copy() for part, ns in session.part_ns.items()
                      if part != "wait"},
-            extra={"command_success_rate": session.success_rate[excision].copy(),
-                   # tau_J_d: the torque-rate limit of the FCI binds it, not measured tau_J
-                   "tau_desired": session.tau_desired[excision].copy()})
+            extra=extra, report={"torque_rate_binds": torque_mode})
 
     def _report(self, session: _Session, approach: JointReference, n_approach: int,
                 payload: Any, torque_report: dict[str, int] | None,

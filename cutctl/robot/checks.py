@@ -149,7 +149,7 @@ def check_joint_motion(t: FloatArray, q: FloatArray, qd: FloatArray | None = Non
 def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None = None,
                   limits: JointLimits = PANDA_JOINT_LIMITS,
                   tolerance: float = 1e-9,
-                  rate_of: FloatArray | None = None) -> LimitCheck:
+                  rate_of: FloatArray | None = None, rate_binds: bool = True) -> LimitCheck:
     """Check commanded torques [N m] and their rate [N m/s] against the limits.
 
     Args:
@@ -158,6 +158,8 @@ def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None
         tau_initial: (7,) torque held before the first sample (for the first rate).
         rate_of: (M, 7) the torques whose rate the limit binds, if not ``tau`` (a Franka:
             the desired torque tau_J_d, the FCI's condition, while ``tau`` is measured).
+        rate_binds: False: the rate is reported (``max_ratio``) but is no violation (a
+            Franka in position mode: its own controller makes the torques).
     """
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     check = LimitCheck()
@@ -168,6 +170,10 @@ def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None
     previous = np.vstack([tau[:1] if tau_initial is None else tau_initial[None, :], tau[:-1]])
     rate = (tau - previous) / dt
     lim_rate = np.broadcast_to(limits.tau_rate_max, tau.shape)
+    rate_check = check if rate_binds else LimitCheck()
     _check_ratio("torque_rate", t, np.abs(rate) / lim_rate, rate, lim_rate, "tau", tolerance,
-                 check)
+                 rate_check)
+    if not rate_binds:
+        for table in ("max_ratio", "argmax_joint", "argmax_time_s"):
+            getattr(check, table)["torque_rate"] = getattr(rate_check, table)["torque_rate"]
     return check

@@ -1,0 +1,219 @@
+"""fci parts that need no robot: refusals before connecting, FR3 limits, payload and
+wrench frames, the torque-mode law, the approach."""
+
+from __future__ import annotations
+
+import io
+import socket
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pylibfranka
+import pytest
+
+from cutctl.cli import main
+from cutctl.errors import ExecutionRefused, LimitViolation
+from cutctl.fci import connection
+from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
+from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
+from cutctl.fci.payload import (
+    FLANGE_FRAME,
+    flange_to_hand,
+    flange_to_stiffness,
+    scalpel_payload,
+    wrench_at_mount_in_blade,
+)
+from cutctl.robot.checks import check_joint_motion
+from cutctl.robot.limits import FR3_JOINT_LIMITS as FR3
+from cutctl.robot.limits import PANDA_JOINT_LIMITS as PANDA
+from cutctl.robot.panda import load_panda_model
+
+from .conftest import short_trajectory
+
+
+class _NoTerminal(io.StringIO):
+    def isatty(self) -> bool:
+        return False
+
+
+def test_robot_run_without_terminal_or_yes_is_refused_before_connecting(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def no_connection(*args: object, **kwargs: object) -> None:
+        raise AssertionError("connected although the run was refused")
+
+    monkeypatch.setattr(connection, "probe", no_connection)
+    monkeypatch.setattr(pylibfranka, "Robot", no_connection)
+    monkeypatch.setattr("sys.stdin", _NoTerminal())
+    out = tmp_path / "run"
+    code = main(["execute", str(short_trajectory(tmp_path / "t.npz")), "--out", str(out),
+                 "--robot", "192.0.2.1", "--no-realtime"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cutctl: error:") and "--yes" in err[0]
+    assert not (out / "report.json").exists()
+
+
+def test_robot_only_flags_without_robot_are_bad_usage(tmp_path: Path) -> None:
+    assert main(["execute", str(short_trajectory(tmp_path / "t.npz")), "--out",
+                 str(tmp_path / "run"), "--yes"]) == 2
+
+
+def test_realtime_refusal_is_one_line_naming_the_flag(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(host: str, config: object) -> None:
+        assert config == pylibfranka.RealtimeConfig.kEnforce
+        raise pylibfranka.RealtimeException(
+            "libfranka: Running kernel does not have realtime capabilities.")
+
+    monkeypatch.setattr(connection, "probe", lambda *a, **k: None)
+    monkeypatch.setattr(pylibfranka, "Robot", refuse)
+    with pytest.raises(ExecutionRefused) as refused:
+        connection.connect("192.0.2.1", realtime=True)
+    assert "--no-realtime" in refused.value.reason and "\n" not in refused.value.reason
+
+
+def test_host_that_refuses_the_port_is_refused_and_named() -> None:
+    with socket.socket() as free:  # a loopback port nobody listens on
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    with pytest.raises(ExecutionRefused) as refused:
+        connection.probe("127.0.0.1", port=port, timeout_s=1.0)
+    assert "127.0.0.1" in refused.value.reason and "nothing moved" in refused.value.reason
+
+
+def test_fr3_velocity_envelope_is_constant_inside_and_vanishes_at_the_limits() -> None:
+    lower, upper = FR3.velocity_bounds(FR3.q_center)
+    np.testing.assert_allclose(upper, FR3.qd_max)  # mid-range: the constant part
+    np.testing.assert_allclose(lower, -np.asarray(FR3.qd_max))
+    anywhere = FR3.q_min + np.random.default_rng(0).uniform(0, 1, (500, 7)) * (
+        FR3.q_max - FR3.q_min)
+    lower, upper = FR3.velocity_bounds(anywhere)
+    assert np.all(upper <= FR3.qd_max) and np.all(lower >= -np.asarray(FR3.qd_max))
+    assert np.all(upper >= 0.0) and np.all(lower <= 0.0)
+    at_max = FR3.velocity_bounds(FR3.q_max)[1]
+    at_min = FR3.velocity_bounds(FR3.q_min)[0]
+    assert np.all(at_max <= 0.006) and np.all(at_min >= -0.006)  # < 0.25 % of qd_max
+    # Monotone towards each limit, and a braking law: a joint at the allowed velocity
+    # stops before the limit at the deceleration k / 2 of the envelope.
+    q = np.linspace(FR3.q_center, FR3.q_max, 400)
+    upper_path = FR3.velocity_bounds(q)[1]
+    assert np.all(np.diff(upper_path, axis=0) <= 1e-12)
+    envelope = FR3.velocity_envelope
+    assert envelope is not None
+    braking = upper_path**2 / envelope.gain  # v^2 / (2 a), a = k / 2 [rad]
+    assert np.all(q + braking <= envelope.upper_position + 1e-12)
+
+
+def test_plan_breaking_an_fr3_limit_but_no_panda_limit() -> None:
+    t = np.arange(1000) * 1e-3
+    q = np.tile(load_panda_model().q_home, (len(t), 1))
+    q[:, 5] = 0.30  # inside the Panda's joint 6 range, below the FR3's 0.5445 rad
+    assert check_joint_motion(t, q, limits=PANDA).ok
+    fr3 = check_joint_motion(t, q, limits=FR3)
+    assert [(v.signal, v.joint) for v in fr3.violations] == [("position", 6)]
+    # Joint 1 at 2.70 rad moving at 0.5 rad/s towards its limit: inside both position
+    # ranges and both constant velocity limits, beyond the FR3's envelope there.
+    q = np.tile(load_panda_model().q_home, (len(t), 1))
+    q[:, 0] = 2.70 + 0.5 * (t - t[-1])
+    assert check_joint_motion(t, q, limits=PANDA, derivatives=("velocity",)).ok
+    fr3 = check_joint_motion(t, q, limits=FR3, derivatives=("velocity",))
+    assert {(v.signal, v.joint) for v in fr3.violations} == {("velocity", 1)}
+
+
+def test_payload_in_the_flange_frame_round_trips_to_the_hand() -> None:
+    panda = load_panda_model()
+    payload = scalpel_payload(panda)
+    transform = flange_to_hand(panda)
+    np.testing.assert_allclose(transform.actInv(payload.com_flange),
+                               panda.scalpel.com_position, atol=1e-12)
+    inertia = payload.inertia_flange
+    np.testing.assert_allclose(inertia, inertia.T, atol=1e-15)
+    np.testing.assert_allclose(np.linalg.eigvalsh(inertia),
+                               np.linalg.eigvalsh(panda.scalpel.inertia_in_hand), rtol=1e-10)
+    mass, com, flat = payload.set_load_arguments()
+    np.testing.assert_allclose(com, payload.com_flange)
+    assert mass == pytest.approx(panda.scalpel.mass)
+    np.testing.assert_allclose(np.reshape(flat, (3, 3), order="F"), inertia)
+
+
+def test_external_wrench_round_trips_from_the_stiffness_frame_to_the_blade_frame() -> None:
+    panda = load_panda_model()
+    rng = np.random.default_rng(1)
+    q = panda.q_home + rng.uniform(-0.2, 0.2, (5, 7))
+    # Some K frame on the flange: EE 0.1034 m along z, K a further offset and rotation.
+    f_t_ee = pin.SE3(pin.rpy.rpyToMatrix(0, 0, -np.pi / 4), np.array([0, 0, 0.1034]))
+    ee_t_k = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.2, 0.3), np.array([0.01, -0.02, 0.03]))
+    flange_stiffness = flange_to_stiffness(f_t_ee.homogeneous.flatten(order="F").tolist(),
+                                           ee_t_k.homogeneous.flatten(order="F").tolist())
+    force_b = rng.normal(size=(5, 3))
+    torque_b = rng.normal(size=(5, 3))
+    wrench_base = np.empty((5, 6))
+    data = panda.model.createData()
+    for k in range(5):  # the same wrench, moved to K and into base axes independently
+        pin.framesForwardKinematics(panda.model, data, q[k])
+        blade = data.oMf[panda.blade_frame_id]
+        mount = data.oMf[panda.mount_frame_id].translation
+        k_origin = (data.oMf[panda.model.getFrameId(FLANGE_FRAME)] * f_t_ee * ee_t_k).translation
+        f = blade.rotation @ force_b[k]
+        wrench_base[k, :3] = f
+        wrench_base[k, 3:] = blade.rotation @ torque_b[k] + np.cross(mount - k_origin, f)
+    force, torque = wrench_at_mount_in_blade(panda, q, wrench_base, flange_stiffness)
+    np.testing.assert_allclose(force, force_b, atol=1e-12)
+    np.testing.assert_allclose(torque, torque_b, atol=1e-12)
+
+
+def test_torque_law_closes_a_critically_damped_loop_at_its_bandwidth() -> None:
+    """On a rigid plant M qdd = tau - c (gravity compensated) the error obeys
+    e'' + 2 zeta w e' + w^2 e = 0: from e0 at rest, e(t) = e0 (1 + w t) exp(-w t)."""
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(7, 7))
+    mass = 0.05 * a @ a.T + 0.5 * np.eye(7)  # SPD [kg m^2], torques under the limits
+    coriolis = rng.normal(size=7) * 0.1
+    gains = ImpedanceLawGains(bandwidth_hz=5.0, damping_ratio=1.0)
+    law = TorqueImpedanceLaw(gains, PANDA, dt=1e-4)
+    law.step_max[:] = np.inf
+    q, qd = np.full(7, 0.01), np.zeros(7)
+    zero = np.zeros(7)
+    law.previous[:] = law.compute(mass, coriolis, q, qd, zero, zero, zero)
+    omega = 2 * np.pi * gains.bandwidth_hz
+    dt, steps = 1e-4, 1000
+    for _ in range(steps):  # semi-implicit Euler at 10 kHz
+        tau = law.compute(mass, coriolis, q, qd, zero, zero, zero)
+        qd = qd + dt * np.linalg.solve(mass, tau - coriolis)
+        q = q + dt * qd
+    t = steps * dt
+    expected = 0.01 * (1 + omega * t) * np.exp(-omega * t)
+    np.testing.assert_allclose(q, expected, rtol=0.03)
+    assert law.saturated_ticks == 0
+
+
+def test_torque_law_saturates_and_rate_limits_its_command() -> None:
+    law = TorqueImpedanceLaw(ImpedanceLawGains(), FR3)
+    zero = np.zeros(7)
+    far = np.full(7, 1.0)  # 1 rad off: a huge command
+    tau = law.compute(np.eye(7), zero, zero, zero, far, zero, zero).copy()
+    assert law.rate_limited_ticks == 1
+    np.testing.assert_allclose(np.abs(tau), 0.95 * 1000.0 * 1e-3)  # one tick of rate
+    for _ in range(200):
+        tau = law.compute(np.eye(7), zero, zero, zero, far, zero, zero).copy()
+    assert law.saturated_ticks > 0
+    assert np.all(np.abs(tau) <= np.asarray(FR3.tau_max) + 1e-12)
+
+
+def test_approach_is_rest_to_rest_slow_and_checked() -> None:
+    q_from = load_panda_model().q_home
+    q_to = q_from + np.array([0.3, -0.2, 0.1, 0.25, -0.4, 0.2, 0.5])
+    approach = plan_approach(q_from, q_to, FR3)
+    np.testing.assert_array_equal(approach.q[0], q_from)
+    np.testing.assert_array_equal(approach.q[-1], q_to)
+    settings = ApproachSettings()
+    velocity = np.diff(approach.q, axis=0) / 1e-3
+    assert np.all(np.abs(velocity) <= settings.velocity_fraction * FR3.qd_max * 1.001)
+    assert np.all(np.abs(approach.qd[[0, -1]]) == 0.0)
+    check_approach(approach, FR3)  # does not raise
+    standing_outside = q_from.copy()
+    standing_outside[5] = 0.3  # a Panda may stand there, not an FR3
+    with pytest.raises(LimitViolation, match="fr3"):
+        check_approach(plan_approach(standing_outside, q_from, FR3), FR3)
+    assert len(plan_approach(q_to, q_to, FR3)) == 1
