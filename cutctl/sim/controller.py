@@ -101,6 +101,35 @@ class JointImpedanceController:
             out += feedforward
         return out
 
+    def state_gains(self, state_size: int) -> FloatArray:
+        """(state_size, nv) G with [q; qd; ...] @ G = w^2 q + 2 zeta w qd.
+
+        For a state vector that starts with q (nq = nv here) and qd, as
+        ``mj_getState(..., mjSTATE_QPOS | mjSTATE_QVEL | ...)`` lays it out.
+        """
+        nv = self.model.nv
+        gains = np.zeros((state_size, nv))
+        gains[:nv] = self.stiffness * np.eye(nv)
+        gains[nv:2 * nv] = self.damping * np.eye(nv)
+        return gains
+
+    def compute_from_state(self, state: FloatArray, state_gains: FloatArray,
+                           data: mujoco.MjData, reference_acceleration: FloatArray,
+                           out: FloatArray) -> FloatArray:
+        """:meth:`compute` with w^2 q + 2 zeta w qd taken as ``state @ state_gains``.
+
+        One product over the logged state row (:meth:`state_gains`) in place of four
+        vector operations: the 1 kHz loop's form. The fed-forward load is added by the
+        caller (``mj_applyFT`` into ``out``).
+        """
+        acc = self._acceleration
+        np.dot(state, state_gains, out=acc)
+        np.subtract(reference_acceleration, acc, out=acc)
+        mujoco.mj_mulM(self.model, data, out, acc)
+        out += data.qfrc_bias
+        out -= data.qfrc_passive
+        return out
+
     def saturated(self, tau: FloatArray) -> bool:
         """True if any commanded torque in ``tau`` (..., 7) exceeds its limit."""
         return bool((np.abs(tau) > self.tau_max).any())

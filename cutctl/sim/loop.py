@@ -1,39 +1,43 @@
-"""The 1 kHz simulation loop: state -> tissue wrench -> torque command -> MuJoCo step.
+"""The 1 kHz simulation loop: state -> torque command -> tissue wrench -> MuJoCo step.
 
 One tick k (state at t_k = k dt):
 
 1. ``mj_step1`` on the plant: kinematics, M(q), bias and passive forces at (q_k, qd_k);
-2. the blade state (phantom frame) goes to the tissue model, whose wrench is put
-   on the scalpel body through ``xfrc_applied`` (world frame, at the body's CoM);
+2. the blade state in the phantom frame (position, axes, twist) for the tissue model;
 3. the joint impedance controller computes tau_k for the tick's reference from its
-   own model at the measured state (the plant's data itself when the models agree);
-   the fed-forward load is the F/T reading of tick k-1;
-4. the motors get tau_k (ideal) or tau_{k-1} (lab: one tick of command delay), the
-   plant's joint friction -tau_f(qd_k) goes into ``qfrc_applied`` (lab);
+   own model at the measured state (the plant's data itself when the models agree,
+   ideal; the URDF model's own data when the plant is the identified Panda, lab);
+   the fed-forward load is the F/T reading of tick k-1. The motors get tau_k
+   (ideal) or tau_{k-1} (lab: one tick of command delay), and the plant's joint
+   friction -tau_f(qd_k) goes into ``qfrc_applied`` (lab). The command does not
+   depend on this tick's tissue wrench, so it may come first;
+4. the tissue model's wrench is put on the scalpel body through ``xfrc_applied``
+   (world frame, at the body's CoM);
 5. ``mj_step2``: accelerations, sensors (the mount F/T sensor sees the tissue
    wrench), integration to t_{k+1};
-6. the F/T reading (+ the run's pre-drawn bias and noise, lab) is tool-load
-   compensated and logged, and mapped to the joints for the next tick's feedforward.
+6. the F/T reading (+ the run's pre-drawn bias and noise, lab) is logged raw and,
+   tool-load compensated, turned into the next tick's fed-forward load.
 
 Logging writes rows of preallocated arrays: ``mj_getState`` puts (q, qd, applied
-torque) in one call, the rest goes straight into its log row; the plan is read by
-index. Nothing per tick allocates beyond the tissue model's own call.
+torque) in one call, the blade pose goes straight into its row; the plan is read
+by index (the reference part of the acceleration is precomputed). Nothing per tick
+allocates beyond the tissue model's own call and a few Python floats.
 
 The F/T sensor reads the force the hand exerts on the scalpel in the mount (blade
 axes) frame. The logged ``force``/``torque`` are the external load on the scalpel
 at the mount, with the scalpel's own weight compensated (as a tool-load
 compensation on the real sensor would): with s the reading, R the mount rotation,
 m g the scalpel's weight and c its centre of mass from the mount (blade axes,
-constant), F_ext = -s_f - R^T m g, tau_ext = -s_tau - c x (R^T m g). (The
-scalpel's inertial load, -m a, stays in that reading; fed forward it is counted once
-more on top of M(q), which includes the scalpel: 41 g at < 2 m/s^2, under 0.1 N.)
-The fed-forward torque is tau_ff = -J_mount^T [R F_ext; R tau_ext] (+ the measured
-joint torques' noise, lab).
+constant), F_ext = -s_f - R^T m g, tau_ext = -s_tau - c x (R^T m g), computed for
+the whole log after the run. (The scalpel's inertial load, -m a, stays in that
+reading; fed forward it is counted once more on top of M(q), which includes the
+scalpel: 41 g at < 2 m/s^2, under 0.1 N.) The fed-forward torque is
+tau_ff = J_mount^T (-W_ext) with -W_ext = [R s_f + m g; R s_tau + (R c) x m g] of
+tick k-1 (``mj_applyFT`` at the mount), minus the measured joint torques' noise (lab).
 
-Per-tick cost: four clock stamps a tick split the wall time into control (step 1, the
-controller, the delay and friction), tissue (step 2), mj_step (step 5) and logging
-(step 6 and the stamps themselves); ``ExecutionRecord.part_ns`` holds each part per
-tick [ns].
+Per-tick cost: four clock stamps a tick split the wall time into control (steps
+1-3), tissue (step 4), mj_step (step 5) and logging (step 6 and the stamps);
+``ExecutionRecord.part_ns`` holds each part per tick [ns].
 """
 
 from __future__ import annotations
@@ -107,40 +111,42 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     state_size = mujoco.mj_stateSize(model, STATE_LOGGED)
     log_state = np.empty((n + 1, state_size))  # row k: q_k, qd_k, ctrl of tick k-1
     log_pose = np.empty((n, 7))
-    log_ft = np.empty((n, 6))  # minus the compensated measured wrench (sign fixed after)
+    log_sensor = np.empty((n, 6))  # the raw reading with its error, compensated after
     log_tissue = np.empty((n, 3))
     log_in = np.zeros(n, dtype=bool)
-    stamps = np.empty((n, 5), dtype=np.int64)
+    stamps = [[0] * n for _ in range(4)]  # clock [ns] at each part's start
 
     body = scene.scalpel_body_id
     site = scene.blade_site_id
     mount = scene.mount_site_id
     fa, ta = scene.force_sensor_adr, scene.torque_sensor_adr
+    if ta != fa + 3:
+        raise RuntimeError("the force and torque sensors are not adjacent in sensordata")
     phantom_origin = np.asarray(scene.config.phantom_position, dtype=np.float64)
     phantom_rotation = _phantom_rotation(scene)
     # Views into the plant's data (its buffers never move).
     tip = data.site_xpos[site]
+    mount_position = data.site_xpos[mount]
     blade_rotation = data.site_xmat[site].reshape(3, 3)
     blade_xmat = data.site_xmat[site]
-    mount_rotation = data.site_xmat[mount].reshape(3, 3)
+    mount_rotation_t = data.site_xmat[mount].reshape(3, 3).T
     com = data.xipos[body]
-    xfrc_force = data.xfrc_applied[body, :3]
-    xfrc_torque = data.xfrc_applied[body, 3:]
-    sensor_force, sensor_torque = data.sensordata[fa:fa + 3], data.sensordata[ta:ta + 3]
+    xfrc_body = data.xfrc_applied[body]
+    sensor = data.sensordata[fa:fa + 6]
+    sensor_rows = sensor.reshape(2, 3)  # s_f, s_tau in blade axes
     ctrl = data.ctrl
     qfrc_applied = data.qfrc_applied
-    # Tool-load compensation G(R) = [I; [c]x] R^T m g with c the scalpel's centre of mass
-    # from the mount in blade axes (constant: both are fixed in the scalpel body).
+    # The measured external wrench at the mount, tool load compensated, negated and in
+    # world axes: -W_ext = [R s_f + m g; R s_tau + (R c) x m g], R c = com - mount.
     weight = scene.scalpel.mass * model.opt.gravity  # (3,) world [N]
-    compensation = _compensation_matrix(model, mount, body)
-    weight_local = np.zeros(3)
-    wrench_neg = np.zeros(6)  # s + G(R) w: minus the compensated measured wrench, blade axes
-    wrench_neg_force, wrench_neg_torque = wrench_neg[:3], wrench_neg[3:]
-    load_neg_world = np.zeros(6)  # minus the measured external wrench, world, last tick
-    load_neg_force, load_neg_torque = load_neg_world[:3], load_neg_world[3:]
-    feedforward = np.zeros(model.nv)
-    jacobian = np.zeros((6, model.nv))  # mount site: rows 0-2 linear, 3-5 angular
-    jac_position, jac_rotation = jacobian[:3], jacobian[3:]
+    weight_cross = -_skew(weight)  # a x (m g) = -[m g]x a
+    load_neg = np.zeros(6)
+    load_neg_rows = load_neg.reshape(2, 3)
+    load_neg_force, load_neg_torque = load_neg[:3], load_neg[3:]
+    com_from_mount = np.zeros(3)
+    weight_torque = np.zeros(3)
+    measured = np.zeros(6)  # the reading with its error (lab)
+    measured_rows = measured.reshape(2, 3)
     feed_load = gains.measured_load_feedforward
     ft_error = errors.ft
     joint_noise = errors.joint_torque
@@ -151,32 +157,33 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     if not realism.is_ideal:
         tau_initial = _settle(plant, data, control_data, controller, q0, friction,
                               previous if delay else None)
-    lever = np.zeros(3)
+    impedance = controller.state_gains(state_size)  # K q + D qd = state @ impedance
     velocity6 = np.zeros(6)
     angular, linear = velocity6[:3], velocity6[3:]
     blade_position = np.zeros(3)
     blade_frame = np.zeros((3, 3))
     blade_linear, blade_angular = np.zeros(3), np.zeros(3)
-    control_qpos, control_qvel = control_data.qpos, control_data.qvel
-    qpos, qvel = data.qpos, data.qvel
     separate = plant.separate
+    qvel = data.qvel
     obj_site = mujoco.mjtObj.mjOBJ_SITE
     step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-    object_velocity, jac_site = mujoco.mj_objectVelocity, mujoco.mj_jacSite
-    get_state, mat2quat = mujoco.mj_getState, mujoco.mju_mat2Quat
+    object_velocity, apply_ft = mujoco.mj_objectVelocity, mujoco.mj_applyFT
+    get_state, set_state, mat2quat = mujoco.mj_getState, mujoco.mj_setState, mujoco.mju_mat2Quat
     fwd_position, fwd_velocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
-    compute = controller.compute
+    compute = controller.compute_from_state
     dot, subtract = np.dot, np.subtract
     tissue_wrench = tissue.wrench
+    stamp_control, stamp_tissue, stamp_step, stamp_log = stamps
     clock = time.perf_counter_ns
     bar = _progress_bar(n, progress)
     wall_start = time.perf_counter()
-    mujoco.mj_getState(model, data, log_state[0], STATE_LOGGED)
+    get_state(model, data, log_state[0], STATE_LOGGED)
 
     for k in range(n):
-        stamp = stamps[k]
-        stamp[0] = clock()
+        stamp_control[k] = clock()
+        # 1. Kinematics and dynamics at (q_k, qd_k).
         step1(model, data)
+        # 2. The blade in the phantom frame for the tissue model.
         object_velocity(model, data, obj_site, site, velocity6, 0)
         if phantom_rotation is None:
             position = subtract(tip, phantom_origin, out=log_pose[k, :3])
@@ -189,52 +196,58 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
             log_pose[k, :3] = blade_position
             blade = BladeState(k * dt, blade_position, blade_frame, blade_linear,
                                blade_angular)
-        stamp[1] = clock()
-        wrench = tissue_wrench(blade, dt)
-        force = wrench.force
-        if phantom_rotation is not None:
-            force = phantom_rotation @ force
-            torque = phantom_rotation @ wrench.torque
-        else:
-            torque = wrench.torque
-        xfrc_force[:] = force
-        subtract(tip, com, out=lever)
-        xfrc_torque[:] = torque + cross3(lever, force)
-        log_tissue[k] = wrench.force
-        log_in[k] = wrench.in_tissue
-        stamp[2] = clock()
+        # 3. The command (it does not depend on this tick's tissue wrench).
+        state = log_state[k]
         if separate:
-            control_qpos[:] = qpos
-            control_qvel[:] = qvel
+            set_state(control_model, control_data, state, STATE_LOGGED)
             fwd_position(control_model, control_data)
             fwd_velocity(control_model, control_data)
-        if feed_load:
-            jac_site(model, data, jac_position, jac_rotation, mount)
-            dot(load_neg_world, jacobian, out=feedforward)  # -J^T W
+        compute(state, impedance, control_data, reference_acceleration[k], command)
+        if feed_load:  # + J_mount^T (-W_ext) of the last reading
+            apply_ft(model, data, load_neg_force, load_neg_torque, mount_position, body,
+                     command)
             if joint_noise is not None:
-                feedforward -= joint_noise[k]
-            compute(control_data, reference_acceleration[k], command, feedforward)
-        else:
-            compute(control_data, reference_acceleration[k], command)
+                command -= joint_noise[k]
         if delay:
             ctrl[:] = previous
             previous[:] = command
         if friction is not None:
             friction.opposing(qvel, qfrc_applied)
-        stamp[3] = clock()
-        step2(model, data)
-        stamp[4] = clock()
-        # The sensors were evaluated at t_k inside mj_step2, before integrating; the
+        stamp_tissue[k] = clock()
+        # 4. The tissue's wrench on the scalpel (world frame, at its CoM).
+        wrench = tissue_wrench(blade, dt)
+        force = wrench.force
+        torque = wrench.torque
+        if phantom_rotation is not None:
+            force = phantom_rotation @ force
+            torque = phantom_rotation @ torque
+        # At the CoM: the torque about the tip plus (tip - com) x f, in Python floats.
+        fx, fy, fz = force.tolist()
+        mx, my, mz = torque.tolist()
+        tx, ty, tz = tip.tolist()
+        cx, cy, cz = com.tolist()
+        lx, ly, lz = tx - cx, ty - cy, tz - cz
+        xfrc_body[:] = (fx, fy, fz, mx + (ly * fz - lz * fy), my + (lz * fx - lx * fz),
+                        mz + (lx * fy - ly * fx))
+        log_tissue[k] = wrench.force
+        log_in[k] = wrench.in_tissue
+        stamp_step[k] = clock()
+        step2(model, data)  # 5. accelerations, sensors, integration
+        stamp_log[k] = clock()
+        # 6. The sensors were evaluated at t_k inside mj_step2, before integrating; the
         # kinematics (site frames) are still those of t_k.
-        dot(weight, mount_rotation, out=weight_local)  # R^T m g
-        dot(compensation, weight_local, out=wrench_neg)
-        wrench_neg_force += sensor_force
-        wrench_neg_torque += sensor_torque
         if ft_error is not None:
-            wrench_neg -= ft_error[k]
-        log_ft[k] = wrench_neg
-        dot(mount_rotation, wrench_neg_force, out=load_neg_force)
-        dot(mount_rotation, wrench_neg_torque, out=load_neg_torque)
+            subtract(sensor, ft_error[k], out=measured)  # s - e: the error of -W_ext
+            reading, reading_rows = measured, measured_rows
+        else:
+            reading, reading_rows = sensor, sensor_rows
+        log_sensor[k] = reading
+        if feed_load:
+            dot(reading_rows, mount_rotation_t, out=load_neg_rows)  # R s_f, R s_tau
+            load_neg_force += weight
+            subtract(com, mount_position, out=com_from_mount)
+            dot(weight_cross, com_from_mount, out=weight_torque)
+            load_neg_torque += weight_torque
         if phantom_rotation is None:
             mat2quat(log_pose[k, 3:], blade_xmat)
         else:
@@ -251,21 +264,45 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     saturated = controller.saturated(tau)
     if saturated:
         np.clip(tau, -controller.tau_max, controller.tau_max, out=tau)  # what the motors gave
-    ends = np.append(stamps[1:, 0], end)  # logging of tick k runs until tick k+1 starts
-    part_ns = {"control": (stamps[:, 1] - stamps[:, 0]) + (stamps[:, 3] - stamps[:, 2]),
-               "tissue": stamps[:, 2] - stamps[:, 1],
-               "mj_step": stamps[:, 4] - stamps[:, 3],
-               "logging": ends - stamps[:, 4]}
-    np.negative(log_ft, out=log_ft)
+    start = np.asarray(stamps, dtype=np.int64)  # (4, n)
+    ends = np.append(start[0, 1:], end)  # logging of tick k runs until tick k+1 starts
+    part_ns = {"control": start[1] - start[0], "tissue": start[2] - start[1],
+               "mj_step": start[3] - start[2], "logging": ends - start[3]}
+    rotation = _blade_rotations(log_pose[:, 3:], phantom_rotation)
+    external = _compensated(log_sensor, rotation, weight, _compensation_matrix(model, mount,
+                                                                               body))
     drawn = {"noise_seed": int(noise_seed), "ft_bias": errors.ft_bias.tolist()}
     contiguous = np.ascontiguousarray
     return ExecutionRecord(t=reference.t.copy(), q=contiguous(log_state[:n, :nq]),
                            qd=contiguous(log_state[:n, nq:nq + nv]), tau=contiguous(tau),
-                           pose_sim=log_pose, force=contiguous(log_ft[:, :3]),
-                           torque=contiguous(log_ft[:, 3:]), in_tissue=log_in,
+                           pose_sim=log_pose, force=contiguous(external[:, :3]),
+                           torque=contiguous(external[:, 3:]), in_tissue=log_in,
                            tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
                            part_ns=part_ns, extra={"tissue_force": log_tissue},
                            report={"realism": {**realism.to_json(), **drawn}})
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    """[v]x: [v]x a = v x a."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _blade_rotations(quaternion: FloatArray, phantom_rotation: FloatArray | None
+                     ) -> FloatArray:
+    """(n, 3, 3) R_world_blade (= the mount's axes) from the logged wxyz quaternions."""
+    from cutctl.spatial import quaternion_to_matrix
+
+    rotation = quaternion_to_matrix(quaternion)
+    if phantom_rotation is not None:
+        rotation = np.einsum("ij,njk->nik", phantom_rotation, rotation)
+    return rotation
+
+
+def _compensated(reading: FloatArray, rotation: FloatArray, weight: FloatArray,
+                 compensation: FloatArray) -> FloatArray:
+    """(n, 6) [F_ext; tau_ext] = -(s + G R^T m g), blade axes, from the raw readings s."""
+    weight_local = np.einsum("nji,j->ni", rotation, weight)  # R^T m g
+    return -(reading + weight_local @ compensation.T)
 
 
 SETTLE_S = 0.3  # [s] the robot holds q_ref[0] this long before the run (not ideal)
