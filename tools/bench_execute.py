@@ -1,123 +1,273 @@
 #!/usr/bin/env python3
-"""Benchmark of ``cutctl execute`` on the shipped example trajectory.
+"""Benchmark of ``cutctl execute`` on the shipped example trajectory (issue 8's figures).
 
-Prints (no assertions; quote medians, the machine is shared):
+Prints (no assertions; the machine is shared, so every figure is a median and the
+load average is printed with it):
 
-* IK time per step of both backends, median and p99 [us], and their ratio,
-  measured in the same process on the same timed trajectory, with their accuracy;
-* the simulation loop's cost per tick split by part: timing (the offline ruckig
-  plan, amortised per tick), control, tissue, mj_step, logging [us];
-* the loop's real-time factor, and that of the whole execute (planning, IK,
-  simulation, outputs with plots), interpreter start-up and imports excluded.
+1. IK time per step of both backends (Pinocchio + daqp, Pinocchio + OSQP, mink + daqp),
+   median and p99 [µs], run in turn (A B C A B C ...) in one process on the same timed
+   trajectory, the mink / Pinocchio ratio of medians and the accuracy of each;
+2. the simulation loop's cost per tick split by part (from the report's
+   ``timing.loop_us_per_tick``, the executor's ``part_ns``) plus the offline plan
+   amortised per tick [µs], the loop's and the whole in-process execute's real-time
+   factors (warm process, plots included);
+3. the whole process ``python -m cutctl.cli execute trajectories/example.npz --out DIR``
+   (interpreter start-up, imports, plots): wall time and peak RSS of each of N runs
+   (``os.wait4``), median, and the real-time factor of the median;
+4. scaling: trajectories 1×, 4× and 16× as long as the example (the cut run forwards,
+   then backwards, then forwards ...: a continuous palindrome over the same path), each
+   executed by the command line (``--no-plots``) in its own process: wall time, peak
+   RSS, simulated time, wall time per simulated second, and the log's size
+   (the in-memory arrays) in MB per simulated minute.
 
-Usage: python tools/bench_execute.py [--repeats N] [--trajectory PATH]
+``--root DIR`` runs the checkout at DIR instead of the one this file is in (e.g. a
+``git worktree`` of an older commit, for "before" figures): its package is imported
+and its command line is run from DIR. The code before the execute/robot split (the
+pipeline in ``cutctl.sim.execute``) is supported for that purpose.
+
+Usage: python tools/bench_execute.py [--root DIR] [--repeats 3] [--process-runs 3]
+       [--skip ik,execute,process,scaling]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from cutctl.execute.outputs import write_outputs
-from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory, plan_motion
-from cutctl.ik import make_backend, track_pose_trajectory
-from cutctl.paths import TRAJECTORIES_DIR
-from cutctl.report.errors import pose_errors
-from cutctl.robot.limits import CONTROL_PERIOD_S
-from cutctl.robot.panda import load_panda_model
-from cutctl.robot.scene import build_scene
-from cutctl.sim.loop import LOOP_PARTS
-from cutctl.spatial import quaternion_to_matrix
-from cutctl.trajectory import load_trajectory
+SCALES = (1, 4, 16)
+SECTIONS = ("ik", "execute", "process", "scaling")
 
 
-def bench_ik(trajectory_path: Path, repeats: int) -> None:
-    panda, scene = load_panda_model(), build_scene()
-    timed = plan_motion(load_trajectory(trajectory_path), panda, None)
+def _load_api() -> dict[str, Any]:
+    """The pipeline's entry points, in the current layout or the one before the split."""
+    import cutctl.ik as ik
+    import cutctl.report.errors as report_errors
+    import cutctl.robot.limits as robot_limits
+    import cutctl.robot.panda as robot_panda
+    import cutctl.spatial as spatial
+    import cutctl.trajectory as trajectory
+
+    api: dict[str, Any] = {
+        "IKSettings": ik.IKSettings, "make_backend": ik.make_backend,
+        "track_pose_trajectory": ik.track_pose_trajectory,
+        "pose_errors": report_errors.pose_errors,
+        "CONTROL_PERIOD_S": robot_limits.CONTROL_PERIOD_S,
+        "load_panda_model": robot_panda.load_panda_model,
+        "quaternion_to_matrix": spatial.quaternion_to_matrix,
+        "Trajectory": trajectory.Trajectory, "load_trajectory": trajectory.load_trajectory,
+        "save_trajectory": trajectory.save_trajectory,
+    }
+    try:
+        import cutctl.execute.outputs as outputs
+        import cutctl.execute.pipeline as pipeline
+        import cutctl.robot.scene as scene
+    except ImportError:  # the layout of the "before" commit
+        import cutctl.sim.execute as pipeline  # type: ignore[no-redef]
+        import cutctl.sim.outputs as outputs  # type: ignore[no-redef]
+        import cutctl.sim.scene as scene  # type: ignore[no-redef]
+    api.update(ExecuteOptions=pipeline.ExecuteOptions,
+               execute_trajectory=pipeline.execute_trajectory,
+               plan_motion=pipeline.plan_motion, write_outputs=outputs.write_outputs,
+               build_scene=scene.build_scene)
+    return api
+
+
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (5 min {five:.2f}) on {os.cpu_count()} CPUs"
+
+
+def bench_ik(api: dict[str, Any], trajectory_path: Path, repeats: int) -> dict[str, float]:
+    """Median IK step per backend [µs], the backends run in turn ``repeats`` times."""
+    panda, scene = api["load_panda_model"](), api["build_scene"]()
+    timed = api["plan_motion"](api["load_trajectory"](trajectory_path), panda, None)
     origin = scene.config.phantom_position
-    rotations = quaternion_to_matrix(timed.quaternion)
+    rotations = api["quaternion_to_matrix"](timed.quaternion)
     pose_cmd = np.concatenate([timed.position, timed.quaternion], axis=1)
-    print(f"IK over the timed example: {len(timed.t)} steps at 1 kHz, {repeats} repeat(s)")
-    print(f"  {'backend':<18} {'median us':>10} {'p99 us':>9} {'max mm':>9} {'max deg':>9}")
+    variants = (("pinocchio", "daqp"), ("pinocchio", "osqp"), ("mink", "daqp"))
+    times: dict[str, list[np.ndarray]] = {f"{n}-{s}": [] for n, s in variants}
+    accuracy: dict[str, tuple[float, float]] = {}
+    for _ in range(repeats):
+        for name, solver in variants:
+            backend = api["make_backend"](name, panda=panda, scene=scene,
+                                          settings=api["IKSettings"](solver=solver))
+            result = api["track_pose_trajectory"](
+                backend, timed.position + origin, rotations, timed.linear_velocity,
+                timed.angular_velocity, panda.q_home, api["CONTROL_PERIOD_S"])
+            label = f"{name}-{solver}"
+            times[label].append(np.asarray(result.solve_us, dtype=float))
+            reached = np.concatenate([result.pose_ik[:, :3] - origin, result.pose_ik[:, 3:]],
+                                     axis=1)
+            errors = api["pose_errors"](pose_cmd, reached)
+            accuracy[label] = (float(errors.position.max() * 1e3),
+                               float(np.degrees(errors.orientation.max())))
+    print(f"1. IK over the timed example: {len(timed.t)} steps at 1 kHz, {repeats} run(s) of "
+          f"each backend in turn; {_load()}")
+    print(f"  {'backend':<16} {'median us':>10} {'p99 us':>8} {'max mm':>10} {'max deg':>10}")
     medians: dict[str, float] = {}
-    for name, solver in (("pinocchio", "daqp"), ("pinocchio", "osqp"), ("mink", "daqp")):
-        from cutctl.ik import IKSettings
-
-        settings = IKSettings(solver=solver)
-        times: list[np.ndarray] = []
-        for _ in range(repeats):
-            backend = make_backend(name, panda=panda, scene=scene, settings=settings)
-            result = track_pose_trajectory(backend, timed.position + origin, rotations,
-                                           timed.linear_velocity, timed.angular_velocity,
-                                           panda.q_home, CONTROL_PERIOD_S)
-            times.append(np.asarray(result.solve_us, dtype=float))
-        solve = np.concatenate(times)
-        reached = np.concatenate([result.pose_ik[:, :3] - origin,
-                                  result.pose_ik[:, 3:]], axis=1)
-        errors = pose_errors(pose_cmd, reached)
-        label = f"{name}-{solver}"
-        medians[label] = float(np.median(solve))
-        print(f"  {label:<18} {np.median(solve):>10.1f} {np.percentile(solve, 99):>9.1f} "
-              f"{errors.position.max() * 1e3:>9.5f} {np.degrees(errors.orientation.max()):>9.5f}")
-    print(f"  ratio mink-daqp / pinocchio-daqp (median): "
-          f"{medians['mink-daqp'] / medians['pinocchio-daqp']:.2f}")
-    print(f"  ratio pinocchio-osqp / pinocchio-daqp (median): "
+    for label, runs in times.items():
+        solve = np.concatenate(runs)
+        medians[label] = float(np.median([np.median(r) for r in runs]))
+        print(f"  {label:<16} {medians[label]:>10.1f} {np.percentile(solve, 99):>8.1f} "
+              f"{accuracy[label][0]:>10.2e} {accuracy[label][1]:>10.2e}")
+    ratio = medians["mink-daqp"] / medians["pinocchio-daqp"]
+    print(f"  ratio of medians mink / pinocchio-daqp: {ratio:.2f} (target >= 6); "
+          f"pinocchio-osqp / pinocchio-daqp: "
           f"{medians['pinocchio-osqp'] / medians['pinocchio-daqp']:.2f}")
+    return {"ik_pinocchio_us": medians["pinocchio-daqp"], "ik_mink_us": medians["mink-daqp"],
+            "ik_ratio": ratio}
 
 
-def bench_execute(trajectory_path: Path, repeats: int) -> None:
-    trajectory = load_trajectory(trajectory_path)
-    panda, scene = load_panda_model(), build_scene()
-    execute_trajectory(trajectory, panda=panda, scene=scene)  # warm-up (caches, JIT of numpy)
+def bench_execute(api: dict[str, Any], trajectory_path: Path, repeats: int) -> None:
+    """Loop cost per part and real-time factors of warm in-process executions."""
+    trajectory = api["load_trajectory"](trajectory_path)
+    panda, scene = api["load_panda_model"](), api["build_scene"]()
+    api["execute_trajectory"](trajectory, panda=panda, scene=scene)  # warm-up
     rows: list[dict[str, float]] = []
+    result: Any = None
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            result = execute_trajectory(trajectory, ExecuteOptions(), panda=panda, scene=scene)
-            write_outputs(result, Path(tmp), plots=True)
+            result = api["execute_trajectory"](trajectory, api["ExecuteOptions"](),
+                                               panda=panda, scene=scene)
+            api["write_outputs"](result, Path(tmp), plots=True)
             total = time.perf_counter() - start
         timing = result.report["timing"]
         ticks = len(result.log["t"])
-        row = {part: timing["loop_us_per_tick"][part] for part in LOOP_PARTS}
-        row["timing"] = timing["stages"]["plan_s"] / ticks * 1e6
-        row["rtf_loop"] = timing["realtime_factor"]
-        row["rtf_total"] = timing["sim_s"] / total
-        row["total_s"] = total
-        row["plan_s"] = timing["stages"]["plan_s"]
-        row["ik_s"] = timing["stages"]["ik_s"]
-        row["sim_s"] = timing["stages"]["sim_s"]
-        row["outputs_s"] = total - timing["stages"]["total_s"]
+        row = {f"loop:{part}": us for part, us in timing["loop_us_per_tick"].items()}
+        row["loop:timing (plan)"] = timing["stages"]["plan_s"] / ticks * 1e6
+        row.update(rtf_loop=timing["realtime_factor"], rtf_total=timing["sim_s"] / total,
+                   total_s=total, plan_s=timing["stages"]["plan_s"],
+                   ik_s=timing["stages"]["ik_s"], sim_s=timing["stages"]["sim_s"],
+                   outputs_s=total - timing["stages"]["total_s"])
         rows.append(row)
     med = {key: float(np.median([r[key] for r in rows])) for key in rows[0]}
-    sim_s = result.report["timing"]["sim_s"]
-    print(f"\nexecute of the example: {sim_s:.2f} s simulated, {repeats} run(s), medians")
-    print("  loop cost per tick [us]: " + ", ".join(
-        f"{part} {med[part]:.2f}" for part in ("timing", *LOOP_PARTS))
-          + f"; sum {sum(med[p] for p in ('timing', *LOOP_PARTS)):.2f}")
+    parts = [key for key in rows[0] if key.startswith("loop:")]
+    print(f"\n2. execute of the example in a warm process: {result.report['timing']['sim_s']:.2f}"
+          f" s simulated, {repeats} run(s), medians; {_load()}")
+    print("  loop cost per tick [us]: " + ", ".join(f"{p[5:]} {med[p]:.2f}" for p in parts)
+          + f"; sum {sum(med[p] for p in parts):.2f}")
     print(f"  stages [s]: plan {med['plan_s']:.3f}, IK {med['ik_s']:.3f}, "
           f"simulation {med['sim_s']:.3f}, outputs+plots {med['outputs_s']:.3f}, "
           f"total {med['total_s']:.3f}")
-    print(f"  real-time factor: simulation loop x{med['rtf_loop']:.1f} (target >= 20), "
-          f"whole execute x{med['rtf_total']:.1f} (target >= 5)")
-    report = result.report
-    print(f"  accuracy: IK max {report['ik']['position_error_mm']['max']:.5f} mm / "
-          f"{report['ik']['orientation_error_deg']['max']:.5f} deg; execution free space max "
-          f"{report['execution']['free_space']['position_error_mm']['max']:.4f} mm, in tissue "
-          f"max {report['execution']['in_tissue']['position_error_mm']['max']:.4f} mm")
+    print(f"  real-time factor: simulation loop x{med['rtf_loop']:.1f} (target >= 60), "
+          f"whole in-process execute x{med['rtf_total']:.1f}")
 
 
-def main() -> None:
+def _run_process(command: list[str], cwd: Path) -> tuple[float, float, int]:
+    """Wall time [s], peak RSS [MB] and exit code of one child process."""
+    env = dict(os.environ, PYTHONPATH=str(cwd))
+    start = time.perf_counter()
+    child = subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(child.pid, 0)
+    wall = time.perf_counter() - start
+    child.returncode = os.waitstatus_to_exitcode(status)
+    return wall, usage.ru_maxrss / 1024.0, child.returncode
+
+
+def bench_process(root: Path, runs: int, sim_s: float) -> float:
+    """Median wall time of the whole ``cutctl execute`` process [s] (one warm-up run)."""
+    walls, peaks = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        command = [sys.executable, "-m", "cutctl.cli", "execute",
+                   str(root / "trajectories" / "example.npz"), "--out", tmp, "--quiet"]
+        _run_process(command, root)  # warm-up (page cache)
+        for _ in range(runs):
+            wall, peak, code = _run_process(command, root)
+            if code != 0:
+                print(f"  (exit code {code})")
+            walls.append(wall)
+            peaks.append(peak)
+    median = statistics.median(walls)
+    print(f"\n3. whole process `cutctl execute trajectories/example.npz --out DIR` (start-up, "
+          f"imports, plots), {runs} run(s) after a warm-up; {_load()}")
+    print(f"  wall [s]: {', '.join(f'{w:.2f}' for w in walls)}; median {median:.2f} "
+          f"(x{sim_s / median:.1f} real time for {sim_s:.1f} s simulated; target <= 1.8 s, "
+          f">= x8); peak RSS median {statistics.median(peaks):.0f} MB")
+    return median
+
+
+def _palindrome(api: dict[str, Any], trajectory: Any, times: int) -> Any:
+    """``times`` passes over the trajectory's path, alternately forwards and backwards."""
+    t, position, quaternion = trajectory.t, trajectory.position, trajectory.quaternion
+    ts, ps, qs = [t], [position], [quaternion]
+    for k in range(1, times):
+        order = slice(None, None, -1) if k % 2 else slice(None)
+        ts.append(ts[-1][-1] + (t[1:] - t[0]))
+        ps.append(position[order][1:])
+        qs.append(quaternion[order][1:])
+    return api["Trajectory"](t=np.concatenate(ts), position=np.concatenate(ps),
+                             quaternion=np.concatenate(qs), rho=trajectory.rho,
+                             seed=trajectory.seed)
+
+
+def bench_scaling(api: dict[str, Any], root: Path, trajectory_path: Path) -> None:
+    """Time and peak memory of 1x, 4x, 16x the example, one process each."""
+    import json
+
+    trajectory = api["load_trajectory"](trajectory_path)
+    print(f"\n4. scaling: the example's path 1x, 4x, 16x (forwards, backwards, ...), "
+          f"`cutctl execute --no-plots` in its own process each; {_load()}")
+    print(f"  {'size':>5} {'sim s':>7} {'wall s':>7} {'wall/sim s':>10} {'peak MB':>8} "
+          f"{'log MB':>7} {'log MB/sim min':>14}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for scale in SCALES:
+            path = Path(tmp) / f"example_x{scale}.npz"
+            api["save_trajectory"](path, _palindrome(api, trajectory, scale))
+            out = Path(tmp) / f"run_x{scale}"
+            wall, peak, code = _run_process(
+                [sys.executable, "-m", "cutctl.cli", "execute", str(path), "--out", str(out),
+                 "--quiet", "--no-plots"], root)
+            if code != 0:
+                print(f"  {scale:>4}x exit code {code}")
+                continue
+            report = json.loads((out / "report.json").read_text())
+            sim_s = float(report["timing"]["sim_s"])
+            with np.load(out / "log.npz") as log:
+                log_mb = sum(log[key].nbytes for key in log.files) / 1e6
+            print(f"  {scale:>4}x {sim_s:>7.1f} {wall:>7.2f} {wall / sim_s:>10.4f} "
+                  f"{peak:>8.0f} {log_mb:>7.1f} {log_mb / (sim_s / 60.0):>14.2f}")
+
+
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--trajectory", type=Path, default=TRAJECTORIES_DIR / "example.npz")
+    parser.add_argument("--root", type=Path, default=Path(__file__).resolve().parents[1],
+                        help="checkout to benchmark (default: this one)")
+    parser.add_argument("--repeats", type=int, default=3, help="IK and execute runs")
+    parser.add_argument("--process-runs", type=int, default=3, help="whole-process runs")
+    parser.add_argument("--skip", default="", help=f"comma-separated of {', '.join(SECTIONS)}")
     args = parser.parse_args()
-    bench_ik(args.trajectory, args.repeats)
-    bench_execute(args.trajectory, args.repeats)
+    root = args.root.resolve()
+    sys.path.insert(0, str(root))
+    skip = {s for s in args.skip.split(",") if s}
+    api = _load_api()
+    import cutctl
+
+    print(f"cutctl from {Path(cutctl.__file__).parent}")
+    example = root / "trajectories" / "example.npz"
+    if "ik" not in skip:
+        bench_ik(api, example, args.repeats)
+    if "execute" not in skip:
+        bench_execute(api, example, args.repeats)
+    if "process" not in skip:
+        timed = api["plan_motion"](api["load_trajectory"](example), api["load_panda_model"](),
+                                   None)
+        sim_s = float(timed.t[-1] - timed.t[0]) + api["CONTROL_PERIOD_S"]
+        bench_process(root, args.process_runs, sim_s)
+    if "scaling" not in skip:
+        bench_scaling(api, root, example)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -28,6 +28,7 @@ import os
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,13 @@ from cutctl.optimise.journal import (
 )
 from cutctl.optimise.objectives import FEATURE_NAMES, Z_SUFFIX
 from cutctl.optimise.provenance import input_digests
-from cutctl.optimise.trial import TrialFunction, TrialResult, TrialSettings, run_trial
+from cutctl.optimise.trial import (
+    TrialFunction,
+    TrialResult,
+    TrialSettings,
+    prepare_worker,
+    run_trial,
+)
 from cutctl.skill.rho import RHO_MAX, RHO_MIN
 
 CSV_NAME = "sweep.csv"
@@ -229,10 +236,25 @@ def _pool_context() -> Any:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+def _prepare_worker(settings: TrialSettings) -> None:
+    """Pool initializer of the real chain: load the models, scene and reference data once
+    per worker (:func:`cutctl.optimise.trial.prepare_worker`). A failure is left for the
+    trials to report with their reason (an initializer that raises breaks the pool)."""
+    try:
+        prepare_worker(settings)
+    except Exception:  # the first trial meets the same error and records it
+        pass
+
+
 def _execute_pool(tasks: Sequence[Task], settings: TrialSettings, trial_fn: TrialFunction,
                   workers: int) -> Iterator[tuple[Task, TrialResult]]:
+    # Workers are long-lived: each keeps its models, scene and reference data (module
+    # caches) from trial to trial; the initializer fills them before the first trial.
+    warm = trial_fn is run_trial
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                             mp_context=_pool_context()) as pool:
+                             mp_context=_pool_context(),
+                             initializer=partial(_prepare_worker, settings) if warm
+                             else None) as pool:
         futures = {pool.submit(_guarded_call, trial_fn, t.rho, t.seed, settings): t
                    for t in tasks}
         remaining = set(futures)

@@ -151,6 +151,22 @@ def _nominal(path: str | None) -> Trajectory | None:
     return None if path is None else load_trajectory(path)
 
 
+def prepare_worker(settings: TrialSettings) -> None:
+    """Load, once in this process, what every trial of ``settings`` reuses (the process
+    pool's initializer): the chain's modules, the robot model and scene (keyed by the
+    scene file: realism, tissue and execute options do not change them), the behaviour
+    model and nominal, and the human reference of the features (an HMM fit of the human
+    data, seconds: without this the first trial of each worker pays for it)."""
+    from cutctl.forces.reference import reference_for
+    from cutctl.forces.settings import default_settings
+    from cutctl.skill.generate import generate_trajectory
+
+    _scene(settings.scene)
+    generate_trajectory(1.0, seed=0, model=_model(settings.model),
+                        nominal=_nominal(settings.nominal))
+    reference_for(default_settings())
+
+
 def _failed(rho: float, seed: int, reason: str, start: float) -> TrialResult:
     return TrialResult(float(rho), int(seed), STATUS_FAILED, reason.splitlines()[0] if reason
                        else "failed", {}, {}, time.perf_counter() - start)
