@@ -169,7 +169,6 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     step1, step2 = mujoco.mj_step1, mujoco.mj_step2
     object_velocity, apply_ft = mujoco.mj_objectVelocity, mujoco.mj_applyFT
     get_state, set_state, mat2quat = mujoco.mj_getState, mujoco.mj_setState, mujoco.mju_mat2Quat
-    fwd_position, fwd_velocity = mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity
     compute = controller.compute_from_state
     dot, subtract = np.dot, np.subtract
     tissue_wrench = tissue.wrench
@@ -200,8 +199,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
         state = log_state[k]
         if separate:
             set_state(control_model, control_data, state, STATE_LOGGED)
-            fwd_position(control_model, control_data)
-            fwd_velocity(control_model, control_data)
+            step1(control_model, control_data)  # the URDF's M, bias, passive at the state
         compute(state, impedance, control_data, reference_acceleration[k], command)
         if feed_load:  # + J_mount^T (-W_ext) of the last reading
             apply_ft(model, data, load_neg_force, load_neg_torque, mount_position, body,
