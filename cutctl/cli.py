@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "features": ("cutctl.forces.command", "force features of an execution log (model F)"),
     "bo": ("cutctl.optimise.command", "Bayesian optimisation of rho for a force objective"),
     "sweep": ("cutctl.optimise.command", "execute and score a grid of rho x seeds"),
+    "calibrate": ("cutctl.optimise.calibrate", "fit the lab phantom to the human reference forces"),
     "render": ("cutctl.render.command", "render an execution to an MP4 (robot, kerf, force, HUD)"),
     "view": ("cutctl.render.command", "replay an execution in the interactive MuJoCo viewer"),
 }

@@ -48,6 +48,7 @@ class ExecuteOptions:
         realism: Realism profile of the simulation, "lab" or "ideal"
             (:mod:`cutctl.sim.realism`).
         noise_seed: Seed of the simulated sensors' noise and bias (a trial's seed).
+        tissue_config: Tissue configuration file (None: ``robots/tissue.toml``).
         robot_model: Whose joint limits every check uses: "panda" or "fr3" (same
             kinematics; the FR3 has its own limits, DESIGN.md).
     """
@@ -63,6 +64,7 @@ class ExecuteOptions:
     robot_model: str = "panda"
     realism: str = "lab"
     noise_seed: int = 0
+    tissue_config: str | None = None
 
 
 @dataclass
@@ -357,7 +359,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         from cutctl.sim.executor import SimExecutor
 
         executor = SimExecutor(scene, tissue=options.tissue, gains=options.gains,
-                               realism=options.realism, noise_seed=options.noise_seed)
+                               realism=options.realism, noise_seed=options.noise_seed,
+                               tissue_config=options.tissue_config)
     reference = JointReference(t, ik.q_ref, ik.qd_ref, ik.qdd_ref)
     try:
         record = executor.run(reference, progress=options.progress)
@@ -378,6 +381,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     report["executor"] = executor.name
     if "realism" in record.report:  # the simulation's profile, seed and drawn sensor bias
         report["realism"] = record.report.pop("realism")
+    if "tissue" in record.report:  # the tissue configuration file, its digest, the phantom
+        report["tissue"] = record.report.pop("tissue")
     report.update(_execution_sections(record, pose_cmd))
     sim_check = check_joint_motion(t, record.q, record.qd, source=f"{executor.name} execution",
                                    limits=panda.limits, derivatives=("velocity",))

@@ -6,7 +6,7 @@
                  [TRIAL OPTIONS] [--out DIR] [--resume]
 
     TRIAL OPTIONS: --model FILE --nominal FILE --ik pinocchio|mink
-                   --tissue cutting|viscoelastic|none
+                   --tissue cutting|viscoelastic|none --tissue-config FILE
 
 Every argument is checked before anything is written; a bad one is an
 InputError (exit 2).
@@ -95,6 +95,9 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
                         help="differential IK backend of the executions (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default=None,
                         help="tissue model of the executions (default: cutting)")
+    parser.add_argument("--tissue-config", default=None, metavar="FILE",
+                        help="tissue configuration in place of robots/tissue.toml (e.g. "
+                             "written by cutctl calibrate)")
     from cutctl.execute.check import add_scene_argument
 
     add_scene_argument(parser)
@@ -114,6 +117,11 @@ def _trial_settings(args: argparse.Namespace) -> TrialSettings:
         options["ik_backend"] = args.ik
     if args.tissue is not None:
         options["tissue"] = args.tissue
+    if getattr(args, "tissue_config", None) is not None:  # refuse a bad file now (exit 2)
+        from cutctl.sim.tissue.config import load_tissue_config
+
+        load_tissue_config(Path(args.tissue_config))
+        options["tissue_config"] = str(Path(args.tissue_config).resolve())
     if args.scene is not None:  # refuse a bad scene now (exit 2), not in every trial
         from cutctl.execute.check import load_scene_file
 

@@ -19,7 +19,8 @@ header also records, as hex SHA-256 digests (:func:`input_digests`):
   ``panda_dynamics.toml`` (scalpel geometry, phantom placement and home, tissue
   parameters, the realism profiles and the identified Panda of the lab plant), and
   the cutctl version. The realism profile a run uses is in its trial settings. A
-  ``--scene FILE`` takes the place of ``scene.toml`` (its bytes are hashed instead).
+  ``--scene FILE`` takes the place of ``scene.toml`` (its bytes are hashed instead),
+  a ``--tissue-config FILE`` that of ``tissue.toml``.
 """
 
 from __future__ import annotations
@@ -98,7 +99,9 @@ def input_digests(settings: TrialSettings) -> dict[str, str]:
         "nominal_sha256": _nominal_sha256(settings.nominal),
         "force_model_settings_sha256": json_sha256(default_settings().to_json()),
         "human_data_sha256": file_sha256(HUMAN_EXCISIONS_PATH, "human reference data"),
-        "robot_config_sha256": _robot_config_sha256(getattr(settings, "scene", None)),
+        "robot_config_sha256": _robot_config_sha256(
+            getattr(settings, "scene", None),
+            dict(settings.execute_options).get("tissue_config")),
     }
 
 
@@ -106,8 +109,9 @@ ROBOT_CONFIG_FILES = ("scalpel.toml", "scene.toml", "tissue.toml", "realism.toml
                       "panda_dynamics.toml")
 
 
-def _robot_config_sha256(scene_file: str | None = None) -> str:
-    """Digest of the robot configuration; ``scene_file`` (``--scene``) replaces scene.toml."""
+def _robot_config_sha256(scene_file: str | None = None, tissue_file: str | None = None) -> str:
+    """Digest of the robot configuration; ``scene_file`` (``--scene``) replaces scene.toml,
+    ``tissue_file`` (``--tissue-config``) tissue.toml."""
     from cutctl import __version__
     from cutctl.paths import ROBOTS_DIR
 
@@ -115,6 +119,8 @@ def _robot_config_sha256(scene_file: str | None = None) -> str:
              for name in ROBOT_CONFIG_FILES}
     if scene_file is not None:
         parts["scene.toml"] = file_sha256(scene_file, "scene")
+    if tissue_file is not None:  # --tissue-config replaces robots/tissue.toml
+        parts["tissue.toml"] = file_sha256(tissue_file, "tissue configuration")
     parts["cutctl_version"] = __version__
     return json_sha256(parts)
 
