@@ -12,6 +12,8 @@ says so in one line.
 from __future__ import annotations
 
 import socket
+import struct
+import time
 from types import ModuleType
 from typing import Any
 
@@ -50,15 +52,36 @@ def realtime_refusal(exc: BaseException) -> ExecutionRefused:
         {"stage": "connect", "libfranka_error": one_line(exc)})
 
 
+def _connect_request(udp_port: int) -> bytes:
+    """libfranka's Connect request: header (command 0 = kConnect, id, total size 16 bytes),
+    then (library version, UDP port), little-endian. Version 0 matches no robot, so a
+    Franka answers with a refusal and no session starts; any answer is a live FCI."""
+    return struct.pack("<III", 0, 0, 16) + struct.pack("<HH", 0, udp_port)
+
+
 def probe(host: str, port: int = FCI_COMMAND_PORT, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
-    """Open and close a TCP connection to ``host:port`` within ``timeout_s``.
+    """Check within ``timeout_s`` that ``host:port`` accepts a connection and answers.
+
+    A TCP connect alone is not enough (a proxy or firewall may accept it and stay
+    silent, and then libfranka waits 60 s): a Connect request is sent and any answer,
+    or the server closing the connection, counts as alive.
 
     Raises:
         ExecutionRefused: the host refused, did not answer in time, or does not resolve.
     """
+    deadline = time.monotonic() + timeout_s
     try:
-        with socket.create_connection((host, port), timeout=timeout_s):
-            pass
+        with socket.create_connection((host, port), timeout=timeout_s) as tcp, \
+                socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+            udp.bind(("", 0))
+            tcp.sendall(_connect_request(udp.getsockname()[1]))
+            answer = b""
+            while len(answer) < 12:  # the answer's header
+                tcp.settimeout(max(0.01, deadline - time.monotonic()))
+                chunk = tcp.recv(12 - len(answer))
+                if not chunk:
+                    break
+                answer += chunk
     except TimeoutError as exc:
         raise ExecutionRefused(
             f"robot {host} does not answer on the FCI port {port} within {timeout_s:g} s: "
@@ -68,6 +91,13 @@ def probe(host: str, port: int = FCI_COMMAND_PORT, timeout_s: float = CONNECT_TI
         raise ExecutionRefused(
             f"cannot reach robot {host} on the FCI port {port} ({exc.strerror or exc}); "
             f"nothing moved", {"stage": "connect", "host": host}) from exc
+    command, _, size = struct.unpack("<III", answer) if len(answer) == 12 else (-1, 0, 0)
+    if command != 0 or not 12 < size <= 64:  # not a Connect response
+        raise ExecutionRefused(
+            f"{host}:{port} does not answer as a Franka's FCI "
+            f"({'closed the connection' if not answer else f'answered {answer[:12]!r}'}): "
+            f"check the address and that FCI is enabled in Desk; nothing moved",
+            {"stage": "connect", "host": host})
 
 
 def connect(host: str, realtime: bool, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:

@@ -203,6 +203,10 @@ class FciExecutor:
         qdd_cmd = np.vstack([approach.qdd[:-1], reference.qdd])
         session = _Session.allocate(len(q_cmd))
         fault: tuple[str, dict[str, Any]] | None = None
+        # After one of these the robot has aborted the motion itself (a reflex) or cannot
+        # be told anything (a lost connection): no stop command, which could block.
+        franka_errors = (franka.ControlException, franka.NetworkException,
+                         franka.CommandException, franka.FrankaException)
         wall_start = time.perf_counter()
         gc_was_enabled = gc.isenabled()
         gc.disable()
@@ -220,7 +224,13 @@ class FciExecutor:
                 pass
             fault = ("interrupted (Ctrl-C): motion stopped", {"libfranka_error": None})
         except Exception as exc:  # libfranka ControlException, NetworkException, ...
-            fault = (f"libfranka: {one_line(exc)}",
+            if not isinstance(exc, franka_errors):  # not libfranka's: stop the motion now
+                try:
+                    robot.stop()
+                except Exception:  # the connection may be gone: report the first error
+                    pass
+            fault = (f"libfranka: {one_line(exc)}" if isinstance(exc, franka_errors)
+                     else f"stopped on an error: {type(exc).__name__}: {one_line(exc)}",
                      {"libfranka_error": one_line(exc), "exception": type(exc).__name__})
         finally:
             if gc_was_enabled:

@@ -3,8 +3,10 @@ wrench frames, the torque-mode law, the approach."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import socket
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +82,33 @@ def test_host_that_refuses_the_port_is_refused_and_named() -> None:
     with pytest.raises(ExecutionRefused) as refused:
         connection.probe("127.0.0.1", port=port, timeout_s=1.0)
     assert "127.0.0.1" in refused.value.reason and "nothing moved" in refused.value.reason
+
+
+@pytest.mark.parametrize("behaviour", ["silent", "http", "close"])
+def test_host_that_does_not_answer_as_an_fci_is_refused(behaviour: str) -> None:
+    """A listener that accepts the TCP connection but stays silent (libfranka itself would
+    wait 60 s), answers something else, or hangs up: refused by the probe's timeout."""
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        port = server.getsockname()[1]
+
+        def serve() -> None:
+            client, _ = server.accept()
+            with client:
+                client.recv(16)
+                if behaviour == "http":
+                    client.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+                elif behaviour == "silent":
+                    client.settimeout(2.0)
+                    with contextlib.suppress(OSError):
+                        client.recv(1)  # until the probe gives up and closes
+
+        thread = threading.Thread(target=serve, daemon=True)
+        thread.start()
+        with pytest.raises(ExecutionRefused, match="nothing moved"):
+            connection.probe("127.0.0.1", port=port, timeout_s=0.3)
+        thread.join(3.0)
 
 
 def test_fr3_velocity_envelope_is_constant_inside_and_vanishes_at_the_limits() -> None:
