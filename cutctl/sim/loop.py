@@ -129,24 +129,25 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     mount_position = data.site_xpos[mount]
     blade_rotation = data.site_xmat[site].reshape(3, 3)
     blade_xmat = data.site_xmat[site]
-    mount_rotation_t = data.site_xmat[mount].reshape(3, 3).T
+    mount_rotation = data.site_xmat[mount].reshape(3, 3)
+    mount_rotation_t = mount_rotation.T
     com = data.xipos[body]
     xfrc_body = data.xfrc_applied[body]
     sensor = data.sensordata[fa:fa + 6]
-    sensor_rows = sensor.reshape(2, 3)  # s_f, s_tau in blade axes
     ctrl = data.ctrl
     qfrc_applied = data.qfrc_applied
     # The measured external wrench at the mount, tool load compensated, negated and in
-    # world axes: -W_ext = [R s_f + m g; R s_tau + (R c) x m g], R c = com - mount.
+    # world axes: -W_ext = R (s + G R^T m g) = [R s_f + m g; R s_tau + (R c) x m g],
+    # G = [I; [c]x] with c the scalpel's CoM from the mount in blade axes (constant).
     weight = scene.scalpel.mass * model.opt.gravity  # (3,) world [N]
-    weight_cross = -_skew(weight)  # a x (m g) = -[m g]x a
+    compensation = _compensation_matrix(model, mount, body)
+    weight_local = np.zeros(3)
+    compensated = np.zeros(6)
+    compensated_rows = compensated.reshape(2, 3)
     load_neg = np.zeros(6)
     load_neg_rows = load_neg.reshape(2, 3)
     load_neg_force, load_neg_torque = load_neg[:3], load_neg[3:]
-    com_from_mount = np.zeros(3)
-    weight_torque = np.zeros(3)
     measured = np.zeros(6)  # the reading with its error (lab)
-    measured_rows = measured.reshape(2, 3)
     feed_load = gains.measured_load_feedforward
     ft_error = errors.ft
     joint_noise = errors.joint_torque
@@ -236,16 +237,15 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
         # kinematics (site frames) are still those of t_k.
         if ft_error is not None:
             subtract(sensor, ft_error[k], out=measured)  # s - e: the error of -W_ext
-            reading, reading_rows = measured, measured_rows
+            reading = measured
         else:
-            reading, reading_rows = sensor, sensor_rows
+            reading = sensor
         log_sensor[k] = reading
-        if feed_load:
-            dot(reading_rows, mount_rotation_t, out=load_neg_rows)  # R s_f, R s_tau
-            load_neg_force += weight
-            subtract(com, mount_position, out=com_from_mount)
-            dot(weight_cross, com_from_mount, out=weight_torque)
-            load_neg_torque += weight_torque
+        if feed_load:  # -W_ext = R (s + G R^T m g), force and torque rows at once
+            dot(weight, mount_rotation, out=weight_local)  # R^T m g
+            dot(compensation, weight_local, out=compensated)
+            compensated += reading
+            dot(compensated_rows, mount_rotation_t, out=load_neg_rows)
         if phantom_rotation is None:
             mat2quat(log_pose[k, 3:], blade_xmat)
         else:
@@ -267,8 +267,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     part_ns = {"control": start[1] - start[0], "tissue": start[2] - start[1],
                "mj_step": start[3] - start[2], "logging": ends - start[3]}
     rotation = _blade_rotations(log_pose[:, 3:], phantom_rotation)
-    external = _compensated(log_sensor, rotation, weight, _compensation_matrix(model, mount,
-                                                                               body))
+    external = _compensated(log_sensor, rotation, weight, compensation)
     drawn = {"noise_seed": int(noise_seed), "ft_bias": errors.ft_bias.tolist()}
     contiguous = np.ascontiguousarray
     return ExecutionRecord(t=reference.t.copy(), q=contiguous(log_state[:n, :nq]),
@@ -278,11 +277,6 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
                            tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
                            part_ns=part_ns, extra={"tissue_force": log_tissue},
                            report={"realism": {**realism.to_json(), **drawn}})
-
-
-def _skew(v: FloatArray) -> FloatArray:
-    """[v]x: [v]x a = v x a."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _blade_rotations(quaternion: FloatArray, phantom_rotation: FloatArray | None
