@@ -28,7 +28,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 from scipy.special import erfcx, ndtr
 
 EPSILON = 2.0  # ξ, exploration margin [normalised target units] (paper: ε = 2)
@@ -127,6 +126,8 @@ def maximise_on_interval(log_acquisition: Callable[[np.ndarray], np.ndarray],
         return best_x
     step = (upper - lower) / (grid_points - 1)
     a, b = max(lower, best_x - step), min(upper, best_x + step)
+    from scipy.optimize import minimize_scalar  # lazily: `cutctl sweep` never needs it
+
     result = minimize_scalar(lambda x: -float(log_acquisition(np.array([x]))[0]),
                              bounds=(a, b), method="bounded",
                              options={"xatol": 1e-6 * step})

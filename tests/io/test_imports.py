@@ -1,0 +1,81 @@
+"""Start-up: each command imports only what it uses (the set of modules, not a timing).
+
+Each case runs ``cutctl.cli.main(argv)`` in a fresh interpreter and reads the names in
+``sys.modules`` afterwards.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cutctl.cli import COMMANDS
+from cutctl.paths import TRAJECTORIES_DIR
+from cutctl.trajectory import Trajectory, load_trajectory, save_trajectory
+
+# Packages that only some commands need: the optimiser (scipy.optimize), the force model
+# (sklearn, hmmlearn), the Ray backend, the mink IK backend and the plots.
+HEAVY = ("scipy.optimize", "sklearn", "hmmlearn", "ray", "mink", "matplotlib")
+# The simulation chain: none of it is needed to print a command's help.
+CHAIN = ("numpy", "scipy", "mujoco", "pinocchio", "ruckig")
+# `execute` still loads scipy.optimize through scipy.interpolate (every scipy.interpolate
+# import does): cutctl.motion.path builds its position spline with CubicSpline and its
+# orientation spline with RotationSpline, which evaluates a scipy.interpolate.PPoly.
+EXECUTE_KNOWN = {"scipy.optimize": "scipy.interpolate"}
+
+_PROBE = """
+import json, sys
+from cutctl.cli import main
+try:
+    code = main(json.loads(sys.argv[1]))
+except SystemExit as exc:  # --help
+    code = exc.code or 0
+print()
+print("MODULES " + json.dumps({"code": code, "modules": sorted(sys.modules)}))
+"""
+
+
+def loaded_modules(argv: list[str], cwd: Path) -> tuple[int, set[str]]:
+    """(exit code, top-level and dotted names in sys.modules) after ``cutctl argv``."""
+    done = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argv)], cwd=cwd,
+                          capture_output=True, text=True, check=True)
+    marked = [line for line in done.stdout.splitlines() if line.startswith("MODULES ")]
+    result = json.loads(marked[-1][len("MODULES "):])
+    return int(result["code"]), set(result["modules"])
+
+
+def loaded(modules: set[str], package: str) -> bool:
+    return package in modules or any(name.startswith(package + ".") for name in modules)
+
+
+@pytest.mark.parametrize("argv", [["--help"]] + [[name, "--help"] for name in COMMANDS])
+def test_help_imports_none_of_the_heavy_packages(argv: list[str], tmp_path: Path) -> None:
+    _, modules = loaded_modules(argv, tmp_path)
+    assert [p for p in HEAVY if loaded(modules, p)] == []
+    if argv == ["--help"]:
+        # The top-level help lists the commands by name: none of their modules is loaded.
+        assert [p for p in CHAIN if loaded(modules, p)] == []
+        assert {m for m in modules if m.startswith("cutctl.")} <= {"cutctl.cli",
+                                                                   "cutctl.errors"}
+
+
+def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path) -> None:
+    """A short excision (the example's first 0.3 s, a few seconds with approach and
+    retract) executed end to end with the Pinocchio IK and no plots."""
+    example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
+    short = Trajectory(t=example.t[:31], position=example.position[:31],
+                       quaternion=example.quaternion[:31], rho=None, seed=None)
+    save_trajectory(tmp_path / "short.npz", short)
+    code, modules = loaded_modules(["execute", "short.npz", "--out", "run", "--no-plots",
+                                    "--quiet", "--ik", "pinocchio"], tmp_path)
+    assert code == 0
+    assert (tmp_path / "run" / "log.npz").is_file()
+    assert loaded(modules, "cutctl.sim") and loaded(modules, "pinocchio")  # it did execute
+    unexpected = [p for p in HEAVY if loaded(modules, p)
+                  and not (p in EXECUTE_KNOWN and loaded(modules, EXECUTE_KNOWN[p]))]
+    assert unexpected == []
+    assert not loaded(modules, "cutctl.render") and not loaded(modules, "cutctl.forces")
