@@ -350,10 +350,10 @@ class CalibrationSettings:
     seeds: int = 2
     workers: int = 2
     realism: str = "lab"
-    cv: tuple[float, ...] = (0.15, 0.35)
+    cv: tuple[float, ...] = (0.25, 0.5)
     correlation_length: tuple[float, ...] = (0.005,)
-    stick_slip_amplitude: tuple[float, ...] = (0.1, 0.3)
-    stick_slip_length: tuple[float, ...] = (0.0015,)
+    stick_slip_amplitude: tuple[float, ...] = (0.2, 0.4)
+    stick_slip_length: tuple[float, ...] = (0.0025,)
     tolerance: float = 0.03
     max_steps: int = 3
     execute_options: Mapping[str, Any] = field(default_factory=dict)
@@ -674,12 +674,12 @@ def register(subparsers: Any) -> None:
                         help="realism of the executions (default lab)")
     parser.add_argument("--tissue-config", type=Path, default=None, metavar="FILE",
                         help="base configuration (default robots/tissue.toml)")
-    parser.add_argument("--cv", default="0.15,0.35", help="candidate toughness CVs")
+    parser.add_argument("--cv", default="0.25,0.5", help="candidate toughness CVs")
     parser.add_argument("--correlation-length", default="0.005",
                         help="candidate correlation lengths [m]")
-    parser.add_argument("--stick-slip", default="0.1,0.3",
+    parser.add_argument("--stick-slip", default="0.2,0.4",
                         help="candidate stick-slip amplitudes")
-    parser.add_argument("--stick-slip-length", default="0.0015",
+    parser.add_argument("--stick-slip-length", default="0.0025",
                         help="candidate stick-slip cycle lengths [m]")
     parser.add_argument("--tolerance", type=float, default=0.03,
                         help="relative tolerance on the median Amplitude (default 0.03)")
@@ -717,7 +717,8 @@ def calibrate_command(args: argparse.Namespace) -> int:
         tolerance=args.tolerance)
     work = args.work if args.work is not None else args.output.with_name(
         args.output.name + ".calibration")
-    report = run_calibration(settings, args.tissue_config, args.output, work)
+    report = run_calibration(settings, args.tissue_config, args.output, work,
+                             log=lambda line: print(line, flush=True))
     fitted, figures = report["fitted"], report["validation"]
     print(f"calibrate: R = {fitted['fracture_toughness']:.1f} J/m^2 (force_scale_N held at "
           f"{report['held_fixed']['force_scale_N']:g} N), CV {fitted['toughness_cv']:g}, "
