@@ -82,7 +82,7 @@ def _assert_robot_run(code: int, report: dict[str, Any], log: dict[str, np.ndarr
     return fci
 
 
-@pytest.mark.parametrize("control", ["position", "torque"])
+@pytest.mark.parametrize("control", ["torque"])  # position: the example (wall-time budget)
 def test_short_run_tracks_the_reference(franky_sim_host: str, tmp_path: Path,
                                         control: str) -> None:
     code, report = _execute(short_trajectory(tmp_path / "short.npz"), franky_sim_host,
