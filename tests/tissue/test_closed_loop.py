@@ -19,6 +19,7 @@ from cutctl.trajectory import Trajectory, load_trajectory
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "trajectories" / "example.npz"
 DEPTH = 0.003  # [m]
+LAB_SMOOTHNESS_N = 0.35  # [N] bound on the force's second difference (see below)
 
 
 def in_depth(example: Trajectory) -> Trajectory:
@@ -60,8 +61,10 @@ def test_blade_at_rest_in_the_tissue_executes_within_limits(
     assert inside[cut[0] - 150:cut[0]].all() and inside[cut[-1]:cut[-1] + 150].all()
     assert result.report["limits"]["max_ratio"]["torque_rate"] < 1.0
     assert result.report["limits"]["max_ratio"]["torque"] < 1.0
-    # The sensed force is smooth at every tick: no 500 Hz oscillation.
-    assert second_difference(log["force"]).max() < 0.2  # [N]
+    # The sensed force is smooth at every tick: no 500 Hz oscillation (of several N).
+    # The bound leaves room for the lab F/T sensor's white noise (std <= 0.02 N: its
+    # second difference has std <= 0.05 N, max ~0.23 N over 15 000 ticks).
+    assert second_difference(log["force"]).max() < LAB_SMOOTHNESS_N  # [N]
     assert second_difference(log["torque"]).max() < 0.02  # [N m]
 
 
@@ -77,5 +80,5 @@ def test_example_forces_stay_in_the_calibrated_range(example_run: ExecutionResul
     log = result.log
     cutting = log["in_tissue"] & (log["phase"] == 3)
     assert 1.0 < float(np.mean(-log["force"][cutting, 0])) < 5.0  # [N] along blade x
-    assert second_difference(log["force"]).max() < 0.2  # [N]
+    assert second_difference(log["force"]).max() < LAB_SMOOTHNESS_N  # [N]
     assert result.report["limits"]["max_ratio"]["torque_rate"] < 1.0
