@@ -1,9 +1,9 @@
 """Render a run to an MP4 (H.264) through imageio-ffmpeg, atomically.
 
 Frames are piped raw (RGB24) to the ffmpeg binary that ships in the imageio-ffmpeg
-wheel (``imageio_ffmpeg.write_frames``), encoded with libx264 (``-preset veryfast``,
-CRF 23, yuv420p so that every player reads it, ``+faststart``). ffmpeg runs as its
-own process, so encoding overlaps rendering on a second core. The file is written
+wheel (``imageio_ffmpeg.write_frames``), encoded with libx264 (``-preset ultrafast``,
+the cheapest on CPU; CRF 23, yuv420p so that every player reads it, ``+faststart``).
+ffmpeg runs as its own process, so encoding overlaps rendering on a second core. The file is written
 under a temporary name beside the target and renamed when complete
 (:func:`cutctl.files.atomic_path`); a failure leaves no file behind.
 """
@@ -27,7 +27,7 @@ from cutctl.robot.scene import Scene, build_scene
 
 MAX_SIZE_PX = 3840
 MAX_FPS = 240.0
-X264_PRESET = "veryfast"
+X264_PRESET = "ultrafast"  # ~1/3 of veryfast's CPU; the files stay small
 X264_CRF = 23
 
 

@@ -174,11 +174,10 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
     skin = spec.add_material(name=SKIN_MATERIAL, specular=0.15, shininess=0.2,
                              texuniform=True, texrepeat=[40, 40])
     skin.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "skin_tex"
-    spec.add_texture(name="grid_tex", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
-                     rgb1=[0.32, 0.34, 0.38], rgb2=[0.27, 0.29, 0.33])
-    floor = spec.add_material(name="floor", texrepeat=[8, 8])  # no reflection: a 2nd pass
-    floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid_tex"
+    # Floor: a plain matte colour; no texture (the software rasteriser's cost grows
+    # with textured pixels, and the floor fills half the overview) and no reflection
+    # (a second pass over the scene).
+    spec.add_material(name="floor", rgba=[0.3, 0.32, 0.36, 1], specular=0.1, shininess=0.1)
     spec.add_material(name="table", rgba=[0.55, 0.57, 0.6, 1], specular=0.3, shininess=0.3)
     spec.add_material(name="panda_white", rgba=_PANDA_WHITE, specular=0.4, shininess=0.5)
     spec.add_material(name="panda_dark", rgba=_PANDA_DARK, specular=0.3, shininess=0.3)
@@ -216,7 +215,7 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
                                  material="table")
             _inert(leg)
     floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
-                           size=[2.0, 2.0, 0.05], material="floor")
+                           size=[2.0, 2.0, 0.5], material="floor")  # coarse render grid
     _inert(floor)
     # Lights: a key light above-front of the phantom (shadows), a fill from the other side.
     key = world.add_light(name="key", pos=[top[0] + 0.6, top[1] - 0.6, top[2] + 1.4],
@@ -242,15 +241,15 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
 def _add_cameras(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     top = np.asarray(config.phantom_position, dtype=float)
     world = spec.worldbody
-    overview_pos = top + np.array([0.75, -1.05, 0.55])
-    world.add_camera(name="overview", pos=overview_pos.tolist(), fovy=42.0,
-                     quat=_look_at_quaternion(overview_pos, np.array([0.3, 0.0, 0.42])))
+    overview_pos = top + np.array([0.55, -0.85, 0.42])
+    world.add_camera(name="overview", pos=overview_pos.tolist(), fovy=40.0,
+                     quat=_look_at_quaternion(overview_pos, np.array([0.33, 0.0, 0.40])))
     blade_pos = top + _phantom_rotation(config) @ np.array([0.07, -0.12, 0.075])
     world.add_camera(name="blade", pos=blade_pos.tolist(), fovy=36.0,
                      quat=_look_at_quaternion(blade_pos, top + np.array([0.0, 0.0, 0.004])))
-    top_pos = top + np.array([0.0, 0.0, 0.42])
+    top_pos = top + np.array([0.0, 0.0, 0.9])  # high and narrow: the hand stays small
     phantom_y = _phantom_rotation(config)[:, 1]  # image up = phantom y, phantom x to the right
-    world.add_camera(name="top", pos=top_pos.tolist(), fovy=30.0,
+    world.add_camera(name="top", pos=top_pos.tolist(), fovy=10.0,
                      quat=_look_at_quaternion(top_pos, top, up=phantom_y))
 
 

@@ -175,6 +175,9 @@ def test_no_gl_is_one_line_and_nothing_written(short_run: tuple[ExecutionResult,
         raise RenderError("no OpenGL context for rendering (egl: none; osmesa: none)")
 
     monkeypatch.setattr(renderer, "make_gl_context", no_gl)
+    import cutctl.report.plots
+
+    monkeypatch.setattr(cutctl.report.plots, "plot_execution", lambda *a, **k: [])  # speed
     result, run_dir = short_run
     assert main(["render", str(run_dir), "-o", str(tmp_path / "x.mp4")]) == 2
     assert "OpenGL" in capsys.readouterr().err
@@ -260,3 +263,26 @@ def test_size_and_fps_parsing() -> None:
     for bad_fps in ("inf", "1e9", ""):
         with pytest.raises(InputError, match="--fps"):
             parse_fps(bad_fps)
+
+
+def test_view_clock_pauses_jumps_and_clamps(monkeypatch: pytest.MonkeyPatch) -> None:
+    import cutctl.render.view as view
+
+    now = [100.0]
+    monkeypatch.setattr(view.time, "perf_counter", lambda: now[0])
+    clock = view._Clock(0.0, 10.0, speed=2.0)
+    now[0] += 1.0
+    assert clock.now() == pytest.approx(2.0)  # twice real time
+    clock.key(view.KEY_SPACE)  # pause
+    now[0] += 5.0
+    assert clock.now() == pytest.approx(2.0)
+    clock.key(view.KEY_RIGHT)  # scrub while paused
+    assert clock.now() == pytest.approx(3.0)
+    clock.key(view.KEY_SPACE)  # resume
+    now[0] += 1.0
+    assert clock.now() == pytest.approx(5.0)
+    for _ in range(10):
+        clock.key(view.KEY_LEFT)
+    assert clock.now() == pytest.approx(0.0)  # clamped at the start
+    now[0] += 100.0
+    assert clock.now() == pytest.approx(10.0)  # and at the end
