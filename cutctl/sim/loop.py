@@ -43,6 +43,7 @@ Per-tick cost: four clock stamps a tick split the wall time into control (steps
 from __future__ import annotations
 
 import time
+from array import array
 
 import mujoco
 import numpy as np
@@ -114,7 +115,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     log_sensor = np.empty((n, 6))  # the raw reading with its error, compensated after
     log_tissue = np.empty((n, 3))
     log_in = np.zeros(n, dtype=bool)
-    stamps = [[0] * n for _ in range(4)]  # clock [ns] at each part's start
+    stamps = [array("q", bytes(8 * n)) for _ in range(4)]  # clock [ns] at each part's start
 
     body = scene.scalpel_body_id
     site = scene.blade_site_id
@@ -262,7 +263,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     saturated = controller.saturated(tau)
     if saturated:
         np.clip(tau, -controller.tau_max, controller.tau_max, out=tau)  # what the motors gave
-    start = np.asarray(stamps, dtype=np.int64)  # (4, n)
+    start = np.stack([np.frombuffer(column, dtype=np.int64) for column in stamps])  # (4, n)
     ends = np.append(start[0, 1:], end)  # logging of tick k runs until tick k+1 starts
     part_ns = {"control": start[1] - start[0], "tissue": start[2] - start[1],
                "mj_step": start[3] - start[2], "logging": ends - start[3]}
