@@ -28,15 +28,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="differential IK backend (default: pinocchio)")
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default="cutting",
                         help="tissue model (default: cutting)")
+    from cutctl.execute.check import add_scene_argument
+
+    add_scene_argument(parser)
     parser.add_argument("--realism", choices=REALISM_NAMES, default="lab",
                         help="lab: identified Panda with friction, one tick of command delay, "
                              "noisy sensors (robots/realism.toml); ideal: the controller's "
                              "own model, no delay, no noise (default: lab)")
     parser.add_argument("--noise-seed", type=int, default=0, metavar="N",
                         help="seed of the lab sensors' noise and bias (default 0)")
-    from cutctl.execute.check import add_scene_argument
-
-    add_scene_argument(parser)
+    parser.add_argument("--tissue-config", type=Path, default=None, metavar="FILE",
+                        help="tissue configuration in place of robots/tissue.toml (e.g. "
+                             "written by cutctl calibrate)")
     parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
                         help="task limit on the blade speed during the cut [m/s]")
     parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
@@ -63,6 +66,10 @@ def run_execute(args: argparse.Namespace) -> int:
     trajectory = load_trajectory(args.trajectory)
     if args.noise_seed < 0:
         raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
+    if args.tissue_config is not None:  # refuse a bad file now (exit 2, naming the key)
+        from cutctl.sim.tissue.config import load_tissue_config
+
+        load_tissue_config(args.tissue_config)
     if args.cut_speed is not None and not args.cut_speed > 0:
         raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
     if not args.ik_tolerance_mm > 0:
@@ -95,7 +102,9 @@ def run_execute(args: argparse.Namespace) -> int:
     options = ExecuteOptions(ik_backend=args.ik, tissue=args.tissue, task_limits=limits,
                              ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
                              progress=not args.quiet and sys.stderr.isatty(),
-                             realism=args.realism, noise_seed=args.noise_seed)
+                             realism=args.realism, noise_seed=args.noise_seed,
+                             tissue_config=(None if args.tissue_config is None
+                                            else str(args.tissue_config)))
     from cutctl.execute.check import margins_summary
 
     options = dataclasses.replace(options, robot_model=args.robot_model)
