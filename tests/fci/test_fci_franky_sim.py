@@ -179,16 +179,17 @@ def test_run_without_no_realtime_is_refused_naming_the_flag(franky_sim_host: str
 
 def test_killing_the_simulator_mid_run_fails_with_a_partial_log(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A private franky-sim, killed 9 s after the confirmation (the approach from its start
-    pose takes ~3 s of robot time, then a 10 s dwell): exit 3, libfranka's error in the
-    report, the log up to the fault."""
+    """A private franky-sim, killed 12 s after the confirmation: the approach from its start
+    pose takes ~3 s of robot time, then the plan starts with a 20 s dwell, so the kill
+    lands in the excision at any pace between 0.25x and 1.9x real time. Exit 3,
+    libfranka's error in the report, the log up to the fault."""
     from functools import partial
 
     import cutctl.motion
     from cutctl.fci import cli
 
     monkeypatch.setattr(cutctl.motion, "TaskLimits",
-                        partial(cutctl.motion.TaskLimits, start_dwell_s=10.0))
+                        partial(cutctl.motion.TaskLimits, start_dwell_s=20.0))
 
     class _Terminal:
         def isatty(self) -> bool:
@@ -197,7 +198,7 @@ def test_killing_the_simulator_mid_run_fails_with_a_partial_log(
     monkeypatch.setattr("sys.stdin", _Terminal())
     with start_franky_sim() as (host, process):
         def confirm_then_kill(summary: str) -> bool:
-            threading.Timer(9.0, os.kill, (process.pid, signal.SIGKILL)).start()
+            threading.Timer(12.0, os.kill, (process.pid, signal.SIGKILL)).start()
             return True
 
         monkeypatch.setattr(cli, "prompt_confirmation", confirm_then_kill)
