@@ -25,13 +25,28 @@ PLOT_FILES = ("blade_pose.png", "tracking_error.png", "joints.png", "force.png",
 
 
 
-def _pyplot():  # type: ignore[no-untyped-def]
-    import matplotlib
+class _Figures:
+    """The part of pyplot the plots use, on bare ``matplotlib.figure.Figure`` objects:
+    no pyplot import, no figure manager, no GUI backend; ``savefig`` renders with Agg."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    def __init__(self) -> None:
+        import matplotlib
+        from matplotlib.figure import Figure
 
-    return plt
+        self.rcParams = matplotlib.rcParams
+        self._figure = Figure
+
+    def subplots(self, nrows: int, ncols: int, figsize: tuple[float, float],
+                 sharex: bool = False) -> tuple[Any, Any]:
+        fig = self._figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, sharex=sharex)
+
+    def close(self, fig: Any) -> None:
+        """Nothing to release: the figure is not registered anywhere."""
+
+
+def _pyplot() -> _Figures:
+    return _Figures()
 
 
 def _shade_tissue(ax, t: np.ndarray, in_tissue: np.ndarray) -> None:  # type: ignore[no-untyped-def]
@@ -105,6 +120,8 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         errors = pose_errors(log["pose_cmd"][s], log[key][s])
         axes[0].semilogy(t, np.maximum(errors.position * 1e3, 1e-9), label=label, lw=1)
         axes[1].semilogy(t, np.maximum(np.degrees(errors.orientation), 1e-9), label=label, lw=1)
+    for ax in axes:  # no minor ticks on the log axes (dozens of tick artists each)
+        ax.yaxis.set_minor_locator(_null_locator())
     axes[0].axhline(0.1, color="k", ls=":", lw=0.8, label="0.1 mm (Panda repeatability)")
     for i, ax in enumerate(axes):
         _mark_refusal(ax, refusal, label=i == 0)
@@ -209,7 +226,14 @@ def _plot_margins(plt, log: Mapping[str, np.ndarray], s: slice,  # type: ignore[
     return _save(plt, fig, path)
 
 
+def _null_locator() -> Any:
+    from matplotlib.ticker import NullLocator
+
+    return NullLocator()
+
+
 def _save(plt, fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
-    save_figure_atomic(fig, path, dpi=90)
+    # zlib level 1: a few % larger files, several times faster than the default 6.
+    save_figure_atomic(fig, path, dpi=90, pil_kwargs={"compress_level": 1})
     plt.close(fig)
     return path
