@@ -89,13 +89,18 @@ def bench_place() -> None:
         path = Path(tmp) / "forward.npz"
         save_trajectory(path, generate_trajectory(5.0, seed=0, nominal=nominal))
         start = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "cutctl.cli", "place", str(path), "-o",
-                               str(Path(tmp) / "scene.toml")], capture_output=True,
-                              text=True, cwd=tmp)
+        log = Path(tmp) / "place.txt"
+        with open(log, "w") as handle:
+            process = subprocess.Popen([sys.executable, "-m", "cutctl.cli", "place", str(path),
+                                        "-o", str(Path(tmp) / "scene.toml")], stdout=handle,
+                                       cwd=tmp)
+            _, status, usage = os.wait4(process.pid, 0)
         wall = time.perf_counter() - start
-    print(f"3. `cutctl place` on the forward-pitched excision (exit {done.returncode}, "
-          f"process wall {wall:.2f} s, load {_load()}):")
-    for line in done.stdout.splitlines():
+        output = log.read_text()
+    print(f"3. `cutctl place` on the forward-pitched excision (exit "
+          f"{os.waitstatus_to_exitcode(status)}, process wall {wall:.2f} s, CPU "
+          f"{usage.ru_utime + usage.ru_stime:.2f} s, load {_load()}):")
+    for line in output.splitlines():
         print(f"   {line}")
 
 
