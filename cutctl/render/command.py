@@ -82,9 +82,18 @@ def run_view(args: argparse.Namespace) -> int:
     if not has_display():
         raise InputError("view needs a display (no DISPLAY or WAYLAND_DISPLAY here); "
                          f"use `cutctl render {args.run_dir}` to write a video instead")
-    from cutctl.render.view import view_replay
+    from cutctl.errors import RenderError
+    from cutctl.render.view import display_reachable, view_replay
 
-    view_replay(replay, speed=args.speed, loop=args.loop)
+    if not display_reachable():  # the viewer would exit the process on its own
+        raise RenderError("cannot open a window on this display (GLFW failed to start); use "
+                          f"`cutctl render {args.run_dir}` to write a video instead")
+    try:
+        view_replay(replay, speed=args.speed, loop=args.loop)
+    except (RuntimeError, OSError, ImportError) as exc:  # GLFW cannot open a window
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RenderError(f"cannot open the viewer window ({reason}); use "
+                          f"`cutctl render {args.run_dir}` to write a video instead") from exc
     print("viewer closed", file=sys.stderr)
     return 0
 

@@ -4,12 +4,16 @@
 ``cutctl execute``) it usually has been; so the context is made here from the backend
 modules directly rather than through ``mujoco.Renderer``. Order tried: the backend
 named by ``MUJOCO_GL`` if set; else ``glfw`` when a display exists (``DISPLAY`` or
-``WAYLAND_DISPLAY``), then ``egl``, then ``osmesa``. The first that gives a current
-context wins; if none does, :class:`~cutctl.errors.RenderError` names what was tried.
+``WAYLAND_DISPLAY``), then ``egl``, then ``osmesa``, each only if its native library
+is found (PyOpenGL fixes its platform on first import, so an EGL that is installed but
+fails to start cannot always hand over to OSMesa in the same process: then set
+``MUJOCO_GL=osmesa``). The first that gives a current context wins; if none does,
+:class:`~cutctl.errors.RenderError` names what was tried.
 """
 
 from __future__ import annotations
 
+import ctypes.util
 import importlib
 import os
 from typing import Any
@@ -24,13 +28,20 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _library_present(backend: str) -> bool:
+    """Whether the backend's native library can be found (checked before any import:
+    PyOpenGL binds its platform once, so a failed EGL import would spoil OSMesa)."""
+    library = {"egl": "EGL", "osmesa": "OSMesa", "glfw": "GL"}[backend]
+    return ctypes.util.find_library(library) is not None
+
+
 def backend_order() -> list[str]:
-    """Backends to try, best first (see the module docstring)."""
+    """Backends to try, best first (see the module docstring), whose library exists."""
     requested = os.environ.get("MUJOCO_GL", "").strip().lower()
     order = ["glfw", "egl", "osmesa"] if has_display() else ["egl", "osmesa"]
     if requested in BACKENDS:
         order = [requested, *(b for b in order if b != requested)]
-    return order
+    return [b for b in order if b == requested or _library_present(b)]
 
 
 def make_gl_context(width: int, height: int) -> tuple[Any, str]:
@@ -61,5 +72,7 @@ def make_gl_context(width: int, height: int) -> tuple[Any, str]:
             failures.append(f"{backend}: {reason}")
             if os.environ.get("PYOPENGL_PLATFORM") == backend and platform is None:
                 os.environ.pop("PYOPENGL_PLATFORM", None)  # let the next backend choose
+    if not failures:
+        failures.append("neither libEGL nor libOSMesa found, and no display")
     raise RenderError("no OpenGL context for rendering (" + "; ".join(failures)
-                      + "); install EGL or OSMesa, or set MUJOCO_GL")
+                      + "); install EGL or OSMesa (e.g. libosmesa6), or set MUJOCO_GL=osmesa")

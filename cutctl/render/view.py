@@ -62,6 +62,23 @@ class _Clock:
         self._rebase(self.t_start)
 
 
+def display_reachable() -> bool:
+    """Whether GLFW can start on the current display (checked before the viewer, which
+    exits the whole process when it cannot)."""
+    import warnings
+
+    try:
+        import glfw
+    except ImportError:
+        return False
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ok = bool(glfw.init())
+    if ok:
+        glfw.terminate()
+    return ok
+
+
 def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
     """Open the passive viewer and replay until the window is closed (or the end)."""
     import mujoco.viewer

@@ -286,3 +286,24 @@ def test_view_clock_pauses_jumps_and_clamps(monkeypatch: pytest.MonkeyPatch) -> 
     assert clock.now() == pytest.approx(0.0)  # clamped at the start
     now[0] += 100.0
     assert clock.now() == pytest.approx(10.0)  # and at the end
+
+
+def test_gl_backend_order_egl_then_osmesa_only_if_present(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import cutctl.render.gl as gl
+
+    present = {"EGL", "OSMesa"}
+    monkeypatch.setattr(gl.ctypes.util, "find_library",
+                        lambda name: f"lib{name}.so" if name in present else None)
+    for name in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL"):
+        monkeypatch.delenv(name, raising=False)
+    assert gl.backend_order() == ["egl", "osmesa"]
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert gl.backend_order() == ["osmesa", "egl"]
+    monkeypatch.delenv("MUJOCO_GL")
+    present.discard("EGL")
+    assert gl.backend_order() == ["osmesa"]
+    present.clear()
+    with pytest.raises(RenderError, match="no OpenGL context") as error:
+        gl.make_gl_context(16, 16)
+    assert "\n" not in str(error.value)
