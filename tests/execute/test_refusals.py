@@ -96,3 +96,32 @@ def test_refusal_before_the_ik_writes_no_log(tmp_path: Path) -> None:
     (out / "joints.png").write_bytes(b"stale")
     assert main(["execute", str(tmp_path / "deep.npz"), "--out", str(out), "--quiet"]) == 3
     assert not (out / "log.npz").exists() and not (out / "joints.png").exists()
+
+
+def test_reference_limit_refusal_writes_the_ik_log(monkeypatch: pytest.MonkeyPatch,
+                                                   tmp_path: Path) -> None:
+    """A q_ref that breaks a Franka limit (chatter) is refused with its IK log and plots."""
+    import cutctl.execute.pipeline as execute_module
+    from cutctl.execute.outputs import refusal_marks, write_outputs
+    from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
+
+    real_track = execute_module.track_pose_trajectory
+
+    def chattering_track(*args, **kwargs):  # type: ignore[no-untyped-def]
+        result = real_track(*args, **kwargs)
+        n = len(result.q_ref)
+        result.q_ref[:, 0] += 1.5e-3 * np.where(np.arange(n) % 2 == 0, 1.0, -1.0) * np.hanning(n)
+        return result
+
+    monkeypatch.setattr(execute_module, "track_pose_trajectory", chattering_track)
+    result = execute_trajectory(nominal_excision().trajectory, ExecuteOptions(tissue="none"))
+    assert not result.ok and "q_ref" in result.report["error"]
+    assert "diagnosis" not in result.report  # a limit on q_ref is its own first cause
+    marks = refusal_marks(result.report)
+    assert marks is not None
+    first = min(v["time_s"] for v in result.report["error_details"]["violations"])
+    assert marks["time_s"] == pytest.approx(first)
+    write_outputs(result, tmp_path)
+    with np.load(tmp_path / "log.npz", allow_pickle=False) as archive:
+        assert set(archive.files) == set(IK_LOG_KEYS) | set(MARGIN_LOG_KEYS)
+    assert (tmp_path / "joints.png").stat().st_size > 10_000

@@ -125,6 +125,13 @@ def test_diagnosis_orders_the_causes(panda: PandaModel) -> None:
     found = diagnose_unreachable(panda, t, stretched, quiet, 150, 199)
     assert found.cause == "fully_extended" and found.margin < FULL_EXTENSION_MARGIN_M * 1e3
     assert found.since_s is not None and found.since_s < t[199]
+    # Shoulder upright (q2 = 0: joints 1 and 3 coaxial) and the wrist turned so that
+    # sigma_min ~ 1.5e-3 m/rad, elbow bent (reach margin 277 mm), joints clear of limits.
+    aligned = base.copy()
+    aligned[:, 1] = 0.0
+    aligned[:, 5] = np.linspace(2.5, 3.29, 200)
+    found = diagnose_unreachable(panda, t, aligned, quiet, 150, 199)
+    assert found.cause == "singular" and found.margin < 0.01
     fast = quiet.copy()
     fast[190:, 1] = panda.limits.qd_max[1]
     found = diagnose_unreachable(panda, t, base, fast, 150, 199)
