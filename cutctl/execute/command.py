@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -58,6 +59,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def run_execute(args: argparse.Namespace) -> int:
     """Handler of ``cutctl execute``; returns the exit code (0 ok, 3 refused/failed)."""
     start = time.perf_counter()
+    # mujoco binds an OpenGL platform when first imported (below) and, unless told, loads
+    # GLFW for it; the simulation needs no GL, and the keyframe strip and --video make
+    # their own context from the backend modules (cutctl.render.gl). A set MUJOCO_GL wins.
+    os.environ.setdefault("MUJOCO_GL", "disable")
     from cutctl.fci.cli import check_robot_arguments
 
     check_robot_arguments(args)  # no terminal and no --yes: exit 2 before connecting
