@@ -13,7 +13,6 @@ import dataclasses
 import json
 import os
 import signal
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -177,31 +176,52 @@ def test_run_without_no_realtime_is_refused_naming_the_flag(franky_sim_host: str
     assert "\n" not in report["error"]
 
 
-def test_killing_the_simulator_mid_run_fails_with_a_partial_log(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A private franky-sim, killed 12 s after the confirmation: the approach from its start
-    pose takes ~3 s of robot time, then the plan starts with a 20 s dwell, so the kill
-    lands in the excision at any pace between 0.25x and 1.9x real time. Exit 3,
-    libfranka's error in the report, the log up to the fault."""
-    from functools import partial
+class _AtTick:
+    """Counts the position commands of a session and acts once, ``after`` ticks into the
+    excision (the approach's length is taken from the executor's own plan)."""
 
-    import cutctl.motion
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, after: int, action: Any) -> None:
+        from cutctl.fci import executor
+
+        self.ticks = 0
+        self.approach: int | None = None
+        real_plan, real_command = executor.plan_approach, pylibfranka.JointPositions
+
+        def plan(*args: Any, **kwargs: Any) -> Any:
+            approach = real_plan(*args, **kwargs)
+            self.approach = len(approach) - 1
+            return approach
+
+        def command(q: Any) -> Any:
+            if self.approach is not None and self.ticks == self.approach + after:
+                action()
+            self.ticks += 1
+            return real_command(q)
+
+        monkeypatch.setattr(executor, "plan_approach", plan)
+        monkeypatch.setattr(pylibfranka, "JointPositions", command)
+
+
+def _terminal_and_yes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Run as if at a terminal whose operator types yes (the prompt path, not --yes)."""
     from cutctl.fci import cli
-
-    monkeypatch.setattr(cutctl.motion, "TaskLimits",
-                        partial(cutctl.motion.TaskLimits, start_dwell_s=20.0))
 
     class _Terminal:
         def isatty(self) -> bool:
             return True
 
     monkeypatch.setattr("sys.stdin", _Terminal())
-    with start_franky_sim() as (host, process):
-        def confirm_then_kill(summary: str) -> bool:
-            threading.Timer(12.0, os.kill, (process.pid, signal.SIGKILL)).start()
-            return True
+    monkeypatch.setattr(cli, "prompt_confirmation", lambda summary: True)
 
-        monkeypatch.setattr(cli, "prompt_confirmation", confirm_then_kill)
+
+def test_killing_the_simulator_mid_run_fails_with_a_partial_log(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A private franky-sim, killed (SIGKILL) 500 ticks into the excision: libfranka notices
+    the silence (its 1 s receive timeout), exit 3, libfranka's error in the report, the
+    log up to the fault."""
+    _terminal_and_yes(monkeypatch)
+    with start_franky_sim() as (host, process):
+        _AtTick(monkeypatch, 500, lambda: os.kill(process.pid, signal.SIGKILL))
         out = tmp_path / "run"
         code = main(["execute", str(short_trajectory(tmp_path / "short.npz")), "--out",
                      str(out), "--robot", host, "--robot-model", "fr3", "--no-realtime",
@@ -213,5 +233,30 @@ def test_killing_the_simulator_mid_run_fails_with_a_partial_log(
     assert report["error_details"]["libfranka_error"]
     log = _log(out)
     m = len(log["t"])
-    assert 0 < m < report["plan"]["samples"]
+    assert 500 <= m < report["plan"]["samples"]
     assert all(len(log[key]) == m for key in ("q", "qd", "tau", "pose_sim", "q_ref", "pose_cmd"))
+
+
+def test_ctrl_c_mid_run_stops_the_motion_and_keeps_the_log(
+        franky_sim_host: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C (KeyboardInterrupt in the control loop) 300 ticks into the excision: the
+    motion is stopped (Robot.stop), exit 3, a failed report, the log so far; the robot
+    is idle again afterwards."""
+    _terminal_and_yes(monkeypatch)
+
+    def interrupt() -> None:
+        raise KeyboardInterrupt
+
+    _AtTick(monkeypatch, 300, interrupt)
+    out = tmp_path / "run"
+    code = main(["execute", str(short_trajectory(tmp_path / "short.npz")), "--out", str(out),
+                 "--robot", franky_sim_host, "--robot-model", "fr3", "--no-realtime",
+                 "--no-plots", "--quiet"])
+    report = json.loads((out / "report.json").read_text())
+    assert code == 3 and report["error"].startswith("interrupted (Ctrl-C)")
+    assert len(_log(out)["t"]) == 300
+    robot = pylibfranka.Robot(franky_sim_host, pylibfranka.RealtimeConfig.kIgnore)
+    try:
+        assert robot.read_once().robot_mode == pylibfranka.RobotMode.Idle
+    finally:
+        del robot
