@@ -49,11 +49,12 @@ def load_scene_file(path: Path | str | None) -> tuple[PandaModel, Scene]:
     return panda, build_scene(config=panda.scene)
 
 
-def add_scene_argument(parser: argparse.ArgumentParser) -> None:
+def add_scene_argument(parser: argparse.ArgumentParser, help_text: str | None = None) -> None:
     """``--scene FILE`` (a robots/scene.toml replacement)."""
     parser.add_argument("--scene", type=Path, default=None, metavar="FILE",
-                        help="scene TOML in the robots/scene.toml format: the phantom's "
-                             "position and yaw on the table (home solved when absent)")
+                        help=help_text or "scene TOML in the robots/scene.toml format: the "
+                             "phantom's position and yaw on the table (home solved when "
+                             "absent; cutctl place writes one)")
 
 
 def margins_summary(report: dict[str, Any]) -> str:

@@ -11,6 +11,7 @@ not written then).
 from __future__ import annotations
 
 import argparse
+import re
 import time
 from pathlib import Path
 
@@ -60,6 +61,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                     "the path of the joint-limit, reach and manipulability margins): static "
                     "IK on key poses for every candidate, then the full check on the best. "
                     "Writes the scene file; exit 3 when no placement in the region works.")
+    # Ranges such as "-60:0" or "-0.3:0.3,..." are values, not options (argparse takes
+    # only plain negative numbers for values by default).
+    parser._negative_number_matcher = re.compile(r"^-\d*\.?\d+([:,].*)?$")
     parser.add_argument("trajectory", type=Path, help="traj.npz (DESIGN.md format)")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="SCENE.toml",
                         help="scene file to write (robots/scene.toml format)")
@@ -72,7 +76,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="candidates along x, y and yaw (default 7x5x5)")
     parser.add_argument("--checks", type=int, default=3, metavar="N",
                         help="full checks of the best screened candidates (default 3)")
-    add_scene_argument(parser)
+    add_scene_argument(parser, "base scene whose phantom height, size and table the "
+                               "placements keep (default: robots/scene.toml)")
     parser.set_defaults(func=run_place)
 
 

@@ -175,3 +175,20 @@ def test_trials_carry_the_scene_file_into_settings_and_digests(tmp_path: Path) -
     assert before != input_digests(default)["robot_config_sha256"]
     _scene_file(scene, "[0.52, 0.0, 0.25]")
     assert input_digests(placed)["robot_config_sha256"] != before
+
+
+def test_place_parses_negative_ranges() -> None:
+    from cutctl.cli import build_parser
+    from cutctl.execute.place import _pair, parse_grid, parse_region
+
+    argv = ["place", "t.npz", "-o", "s.toml", "--yaw-range", "-30:-10", "--region",
+            "-0.1:0.2,-0.3:0.3", "--grid", "2x3x4"]
+    args = build_parser(argv).parse_args(argv)
+    assert _pair(args.yaw_range, "--yaw-range") == (-30.0, -10.0)
+    assert parse_region(args.region) == ((-0.1, 0.2), (-0.3, 0.3))
+    assert parse_grid(args.grid) == (2, 3, 4)
+    from cutctl.errors import InputError
+
+    for bad in ("0.3:0.1,0:1", "0:1", "a:b,0:1"):
+        with pytest.raises(InputError, match="--region"):
+            parse_region(bad)
