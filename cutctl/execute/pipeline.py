@@ -265,6 +265,10 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     scene = scene or build_scene(config=panda.scene)
     if panda.scene is not scene.config:  # the scene places the phantom and the home
         panda = panda.with_scene(scene.config)
+    if not np.all(np.isfinite(panda.q_home)):  # a scene read without a home: solve one
+        from cutctl.robot.reach import resolve_scene_config
+
+        panda = panda.with_scene(resolve_scene_config(panda, scene.config))
     if panda.limits.robot_model != options.robot_model:  # the FR3: same model, own limits
         panda = replace(panda, limits=joint_limits_for(options.robot_model))
     stage_s: dict[str, float] = {}
