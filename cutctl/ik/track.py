@@ -89,14 +89,17 @@ def blade_poses(q: FloatArray, panda: PandaModel | None = None
     """Forward kinematics of the blade for (M, 7) configurations: positions (M, 3) [m]
     and rotations (M, 3, 3), world frame."""
     panda = panda or load_panda_model()
-    data = panda.model.createData()
+    model = panda.model
+    data = model.createData()
     positions = np.empty((len(q), 3))
     rotations = np.empty((len(q), 3, 3))
+    pose = data.oMf[panda.blade_frame_id]
+    position_view, rotation_view = pose.translation, pose.rotation  # live views of oMf
+    frames_kinematics = pin.framesForwardKinematics
     for k, qk in enumerate(q):
-        pin.framesForwardKinematics(panda.model, data, qk)
-        pose = data.oMf[panda.blade_frame_id]
-        positions[k] = pose.translation
-        rotations[k] = pose.rotation
+        frames_kinematics(model, data, qk)
+        positions[k] = position_view
+        rotations[k] = rotation_view
     return positions, rotations
 
 
