@@ -111,7 +111,8 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
 
     state_size = mujoco.mj_stateSize(model, STATE_LOGGED)
     log_state = np.empty((n + 1, state_size))  # row k: q_k, qd_k, ctrl of tick k-1
-    log_pose = np.empty((n, 7))
+    log_position = np.empty((n, 3))  # blade tip, phantom frame [m]
+    log_quat = np.empty((n, 4))  # blade axes, phantom frame, wxyz
     log_sensor = np.empty((n, 6))  # the raw reading with its error, compensated after
     log_tissue = np.empty((n, 3))
     log_in = np.zeros(n, dtype=bool)
@@ -187,14 +188,14 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
         # 2. The blade in the phantom frame for the tissue model.
         object_velocity(model, data, obj_site, site, velocity6, 0)
         if phantom_rotation is None:
-            position = subtract(tip, phantom_origin, out=log_pose[k, :3])
+            position = subtract(tip, phantom_origin, out=log_position[k])
             blade = BladeState(k * dt, position, blade_rotation, linear, angular)
         else:
             dot(tip - phantom_origin, phantom_rotation, out=blade_position)  # R^T (p - o)
             dot(phantom_rotation.T, blade_rotation, out=blade_frame)
             dot(linear, phantom_rotation, out=blade_linear)
             dot(angular, phantom_rotation, out=blade_angular)
-            log_pose[k, :3] = blade_position
+            log_position[k] = blade_position
             blade = BladeState(k * dt, blade_position, blade_frame, blade_linear,
                                blade_angular)
         # 3. The command (it does not depend on this tick's tissue wrench).
@@ -248,9 +249,9 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
             compensated += reading
             dot(compensated_rows, mount_rotation_t, out=load_neg_rows)
         if phantom_rotation is None:
-            mat2quat(log_pose[k, 3:], blade_xmat)
+            mat2quat(log_quat[k], blade_xmat)
         else:
-            mat2quat(log_pose[k, 3:], blade_frame.ravel())
+            mat2quat(log_quat[k], blade_frame.ravel())
         get_state(model, data, log_state[k + 1], STATE_LOGGED)
         if bar is not None and k % 500 == 0:
             bar.update(min(500, n - k))
@@ -267,7 +268,8 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     ends = np.append(start[0, 1:], end)  # logging of tick k runs until tick k+1 starts
     part_ns = {"control": start[1] - start[0], "tissue": start[2] - start[1],
                "mj_step": start[3] - start[2], "logging": ends - start[3]}
-    rotation = _blade_rotations(log_pose[:, 3:], phantom_rotation)
+    log_pose = np.concatenate([log_position, log_quat], axis=1)
+    rotation = _blade_rotations(log_quat, phantom_rotation)
     external = _compensated(log_sensor, rotation, weight, compensation)
     drawn = {"noise_seed": int(noise_seed), "ft_bias": errors.ft_bias.tolist()}
     contiguous = np.ascontiguousarray
