@@ -209,9 +209,9 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
                      command)
             if joint_noise is not None:
                 command -= joint_noise[k]
-        if delay:
+        if delay:  # the motors get tau_{k-1}; tau_k waits in the other buffer
             ctrl[:] = previous
-            previous[:] = command
+            previous, command = command, previous
         if friction is not None:
             friction.opposing(qvel, qfrc_applied)
         stamp_tissue[k] = clock()

@@ -67,24 +67,27 @@ class JointFriction:
 
 
 class FrictionTorque:
-    """tau_f(qd) evaluated into a caller's buffer without allocating (the 1 kHz loop's)."""
+    """-tau_f(qd) evaluated into a caller's buffer without allocating (the 1 kHz loop's).
+
+    With 1/(1 + exp(-x)) = (1 + tanh(x/2))/2:
+    -tau_f(qd) = -(phi1/2) tanh(phi2 (qd + phi3)/2) + (offset - phi1/2).
+    """
 
     def __init__(self, friction: JointFriction) -> None:
-        self.minus_phi2 = -np.asarray(friction.phi2, dtype=np.float64)
-        self.phi1 = np.asarray(friction.phi1, dtype=np.float64)
         self.phi3 = np.asarray(friction.phi3, dtype=np.float64)
-        self.offset = friction.offset
+        self.half_phi2 = 0.5 * np.asarray(friction.phi2, dtype=np.float64)
+        self.minus_half_phi1 = -0.5 * np.asarray(friction.phi1, dtype=np.float64)
+        self.constant = friction.offset + self.minus_half_phi1
         self._buffer = np.zeros(7)
 
     def opposing(self, qd: FloatArray, out: FloatArray) -> FloatArray:
         """Write -tau_f(qd) into ``out`` (7,) [N m] (the force the joints feel) and return it."""
         buffer = self._buffer
         np.add(qd, self.phi3, out=buffer)
-        buffer *= self.minus_phi2
-        np.exp(buffer, out=buffer)
-        buffer += 1.0
-        np.divide(self.phi1, buffer, out=buffer)
-        np.subtract(self.offset, buffer, out=out)
+        buffer *= self.half_phi2
+        np.tanh(buffer, out=buffer)
+        np.multiply(buffer, self.minus_half_phi1, out=out)
+        out += self.constant
         return out
 
 
