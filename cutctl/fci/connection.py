@@ -43,6 +43,12 @@ def one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+def libfranka_message(exc: BaseException) -> str:
+    """libfranka's error on one line, prefixed ``libfranka:`` once."""
+    text = one_line(exc)
+    return text if text.startswith("libfranka") else f"libfranka: {text}"
+
+
 def realtime_refusal(exc: BaseException) -> ExecutionRefused:
     """The refusal for libfranka's real-time check, naming ``--no-realtime``."""
     return ExecutionRefused(

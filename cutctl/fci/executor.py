@@ -41,7 +41,14 @@ import numpy as np
 
 from cutctl.errors import ExecutionFault, ExecutionRefused, InputError
 from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
-from cutctl.fci.connection import CONNECT_TIMEOUT_S, connect, import_pylibfranka, one_line
+from cutctl.fci.connection import (
+    CONNECT_TIMEOUT_S,
+    connect,
+    import_pylibfranka,
+    libfranka_message,
+    one_line,
+    realtime_refusal,
+)
 from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
 from cutctl.fci.payload import (
     CollisionThresholds,
@@ -223,13 +230,18 @@ class FciExecutor:
             except Exception:  # already stopping: report the interrupt, not this
                 pass
             fault = ("interrupted (Ctrl-C): motion stopped", {"libfranka_error": None})
+        except franka.RealtimeException as exc:  # at the session's start: nothing moved
+            if session.ticks > 0:
+                raise ExecutionFault(libfranka_message(exc), {"stage": "motion"},
+                                     None) from exc
+            raise realtime_refusal(exc) from exc
         except Exception as exc:  # libfranka ControlException, NetworkException, ...
             if not isinstance(exc, franka_errors):  # not libfranka's: stop the motion now
                 try:
                     robot.stop()
                 except Exception:  # the connection may be gone: report the first error
                     pass
-            fault = (f"libfranka: {one_line(exc)}" if isinstance(exc, franka_errors)
+            fault = (libfranka_message(exc) if isinstance(exc, franka_errors)
                      else f"stopped on an error: {type(exc).__name__}: {one_line(exc)}",
                      {"libfranka_error": one_line(exc), "exception": type(exc).__name__})
         finally:

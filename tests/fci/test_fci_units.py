@@ -246,3 +246,103 @@ def test_approach_is_rest_to_rest_slow_and_checked() -> None:
     with pytest.raises(LimitViolation, match="fr3"):
         check_approach(plan_approach(standing_outside, q_from, FR3), FR3)
     assert len(plan_approach(q_to, q_to, FR3)) == 1
+
+
+class _FakeState:
+    """What the executor reads of a Franka standing idle at ``q``."""
+
+    def __init__(self, q: np.ndarray) -> None:
+        self.q = q.tolist()
+        self.dq = [0.0] * 7
+        self.tau_J = [0.0] * 7
+        self.tau_J_d = [0.0] * 7
+        self.O_F_ext_hat_K = [0.0] * 6
+        self.control_command_success_rate = 1.0
+        self.robot_mode = pylibfranka.RobotMode.Idle
+        self.current_errors = "[]"
+        identity = np.eye(4).flatten(order="F").tolist()
+        self.F_T_EE = identity
+        self.EE_T_K = identity
+
+
+class _FakeRobot:
+    """A robot whose control session raises ``error`` after ``ticks`` commands."""
+
+    def __init__(self, q: np.ndarray, error: BaseException, ticks: int) -> None:
+        self.state, self.error, self.ticks = _FakeState(q), error, ticks
+        self.configured: list[str] = []
+
+    def read_once(self) -> _FakeState:
+        return self.state
+
+    def set_collision_behavior(self, *args: object) -> None:
+        self.configured.append("collision")
+
+    def set_load(self, *args: object) -> None:
+        self.configured.append("load")
+
+    def set_joint_impedance(self, *args: object) -> None:
+        self.configured.append("impedance")
+
+    def stop(self) -> None:
+        self.configured.append("stop")
+
+    def start_joint_position_control(self, mode: object) -> _FakeRobot:
+        if self.ticks == 0:
+            raise self.error
+        return self
+
+    def readOnce(self) -> tuple[_FakeState, _Period]:  # libfranka's name
+        if self.ticks == 0:
+            raise self.error
+        self.ticks -= 1
+        return self.state, _Period()
+
+    def writeOnce(self, command: object) -> None:  # libfranka's name
+        pass
+
+
+class _Period:
+    def to_sec(self) -> float:
+        return 1e-3
+
+
+def _fake_run(monkeypatch: pytest.MonkeyPatch, error: BaseException, ticks: int
+              ) -> tuple[_FakeRobot, BaseException]:
+    from dataclasses import replace
+
+    from cutctl.fci import executor as fci_executor
+    from cutctl.robot.execution import JointReference
+
+    panda = replace(load_panda_model(), limits=FR3)
+    q = panda.q_home
+    robot = _FakeRobot(q, error, ticks)
+    monkeypatch.setattr(fci_executor, "connect", lambda *a, **k: robot)
+    m = 100
+    zeros = np.zeros((m, 7))
+    reference = JointReference(np.arange(m) * 1e-3, np.tile(q, (m, 1)), zeros, zeros)
+    run = fci_executor.FciExecutor("192.0.2.1", panda,
+                                   fci_executor.FciSettings(realtime=True))
+    with pytest.raises(ExecutionRefused) as raised:
+        run.run(reference)
+    return robot, raised.value
+
+
+def test_realtime_refusal_at_the_session_start_names_the_flag(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    robot, refused = _fake_run(monkeypatch, pylibfranka.RealtimeException(
+        "libfranka: unable to set realtime scheduling: Operation not permitted"), 0)
+    assert "--no-realtime" in refused.reason and "\n" not in refused.reason
+    assert robot.configured == ["collision", "load", "impedance"]  # set before motion
+
+
+def test_reflex_mid_run_keeps_the_log_until_then(monkeypatch: pytest.MonkeyPatch) -> None:
+    from cutctl.errors import ExecutionFault
+
+    robot, fault = _fake_run(monkeypatch, pylibfranka.ControlException(
+        "libfranka: Move command aborted: motion aborted by reflex! [\"joint_reflex\"]"), 40)
+    assert isinstance(fault, ExecutionFault)
+    assert fault.reason.startswith("libfranka: Move command aborted")
+    assert "t = 0.040 s into the excision" in fault.reason
+    assert fault.record is not None and len(fault.record.t) == 40
+    assert "stop" not in robot.configured  # the robot stopped itself (no blocking stop)
