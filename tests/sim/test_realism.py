@@ -233,8 +233,22 @@ def test_lab_run_is_stable_and_tracks_under_a_millimetre(scene, lab) -> None:  #
     # The logged F/T reading carries the run's bias: at rest before the load it reads
     # the bias (plus noise), not zero.
     bias = np.asarray(record.report["realism"]["ft_bias"])
-    np.testing.assert_allclose(record.force[-100:].mean(axis=0) - ideal.force[-100:].mean(
-        axis=0), bias[:3], atol=0.01)
+    difference = record.force[-150:] - ideal.force[-150:]  # both at rest under the load
+    np.testing.assert_allclose(difference.mean(axis=0), bias[:3], atol=0.01)
+    # With the F/T sensor's errors alone the logged reading is the ideal one plus
+    # exactly the drawn bias and noise (the fed-forward noise barely moves the arm);
+    # the lab's joint-torque noise shakes the light wrist, and the sensor feels the
+    # scalpel's inertia (std ~0.02 N).
+    sensor_only = RealismProfile("ft only", ft_sensor=lab.ft_sensor)
+    noisy = simulate(scene, reference, RampLoad(), realism=sensor_only, noise_seed=5)
+    assert lab.ft_sensor is not None
+    errors = draw_sensor_errors(sensor_only, len(t), 5)
+    assert errors.ft is not None
+    late = slice(5, None)  # after the first ticks' start-up from the settled hold
+    np.testing.assert_allclose((noisy.force - ideal.force)[late], errors.ft[late, :3],
+                               atol=2e-3)
+    np.testing.assert_allclose((noisy.torque - ideal.torque)[late], errors.ft[late, 3:],
+                               atol=1e-4)
 
 
 def _write(tmp_path: Path, text: str) -> Path:
