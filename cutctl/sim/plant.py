@@ -9,11 +9,12 @@ identified by Gaz et al. (IEEE RA-L 2019, ``robots/panda_dynamics.toml``):
       tau_f,i(qd_i) = phi1_i / (1 + exp(-phi2_i (qd_i + phi3_i)))
                       - phi1_i / (1 + exp(-phi2_i phi3_i))
 
-  (zero at rest, slope phi1 phi2 e/(1 + e)^2 with e = exp(-phi2 phi3) there, a
-  Coulomb-like level phi1/(1 + e) - ... at speed); the plant adds -tau_f(qd) to the
-  generalised forces (``qfrc_applied``), explicitly at the tick's velocity. Its
-  largest slope, 1.5 N m s/rad on joint 7, against joint 7's ~0.005 kg m^2 inertia
-  with the hand and scalpel gives b dt / I ~ 0.3, well inside explicit stability (2);
+  zero at rest, with slope phi1 phi2 e/(1 + e)^2 there (e = exp(-phi2 phi3)), and
+  Coulomb-like levels phi1 e/(1 + e) for qd -> +inf and -phi1/(1 + e) for
+  qd -> -inf (0.12-0.70 N m). The plant adds -tau_f(qd) to the generalised forces
+  (``qfrc_applied``), explicitly at the tick's velocity. The slopes at rest are
+  0.7-1.9 N m s/rad; on the lightest joint, 7 (1.46 N m s/rad against ~0.005 kg m^2
+  with the scalpel), b dt / I ~ 0.3, well inside explicit stability (2);
 * the identified link inertias (mass, centre of mass, inertia about it) written into
   a copy of the compiled MuJoCo model, and with ``hand_in_link7`` the URDF's hand and
   fingers massless (their inertia is in the identified link 7). The principal axes
