@@ -11,6 +11,7 @@ closing the window ends the replay.
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -31,6 +32,7 @@ from cutctl.robot.scene import build_scene
 KEY_SPACE, KEY_RIGHT, KEY_LEFT = 32, 262, 263  # GLFW key codes
 STEP_S = 1.0  # [s] jump of the arrow keys
 SYNC_PERIOD_S = 1.0 / 60.0  # [s]
+CAMERA_HOLD_S = 3.0  # [s] of wall time the start camera is re-applied
 
 
 class _Clock:
@@ -88,15 +90,22 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     clock = _Clock(float(replay.t[0]), float(replay.t[-1]), speed)
     lift = np.array([0.0, 0.0, KERF_LIFT_M])
-    with mujoco.viewer.launch_passive(model, data, key_callback=clock.key) as handle:
-        handle.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        handle.cam.fixedcamid = model.camera("overview").id
+    threads_before = set(threading.enumerate())
+    with mujoco.viewer.launch_passive(model, data, key_callback=clock.key,
+                                      show_left_ui=False, show_right_ui=False) as handle:
+        viewer_threads = set(threading.enumerate()) - threads_before
+        launched = time.perf_counter()
         while handle.is_running():
             now = clock.now()
             index = int(np.clip(np.searchsorted(replay.t, now), 0, len(replay.t) - 1))
             with handle.lock():
+                if time.perf_counter() - launched < CAMERA_HOLD_S:
+                    # The "overview" camera, held while the viewer loads the model (which
+                    # resets its camera); then the user may switch (Tab, mouse).
+                    handle.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+                    handle.cam.fixedcamid = model.camera("overview").id
                 data.qpos[scene.qpos_adr] = replay.q[index]
-                mujoco.mj_kinematics(model, data)
+                mujoco.mj_forward(model, data)  # the viewer copies the whole state
                 user = handle.user_scn
                 user.ngeom = 0
                 for line in kerf.polylines_at(index):
@@ -110,11 +119,12 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
                     mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M,
                                          tip, tip + ARROW_M_PER_N * rotation @ replay.force[index])
                     user.ngeom += 1
-                labels, values = hud_text(replay, index)
-                if clock.paused:
-                    labels, values = labels + "\n", values + "\n(paused)"
-                handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150,
-                                  mujoco.mjtGridPos.mjGRID_TOPLEFT, labels, values))
+            labels, values = hud_text(replay, index)
+            if clock.paused:
+                labels, values = labels + "\n", values + "\n(paused)"
+            # Outside the lock: set_texts under it freezes the viewer's scene.
+            handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150,
+                              mujoco.mjtGridPos.mjGRID_TOPLEFT, labels, values))
             handle.sync()
             if now >= clock.t_end and not clock.paused:
                 if not loop:
@@ -122,3 +132,7 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
                     break
                 clock.restart()
             time.sleep(SYNC_PERIOD_S)
+    # The viewer runs in a daemon thread: let it tear its window down before the
+    # interpreter exits (exiting under it crashes the process).
+    for thread in viewer_threads:
+        thread.join(timeout=5.0)
