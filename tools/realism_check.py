@@ -11,8 +11,9 @@ prints per profile (medians over the repeats; the machine is shared):
   the tissue (max and RMS [mm]; it must stay under the 1 mm IK tolerance), and the
   orientation error [deg];
 * the measured cutting force (mean in the tissue, peak [N]);
-* the loop's cost per tick by part [us] (median over the ticks), its wall time per
-  tick, and the real-time factor of the loop (simulated time / loop wall time).
+* the loop's cost per tick by part [us] (median over the ticks), its wall and CPU
+  time per tick, and the real-time factors (simulated time / loop wall or CPU time;
+  on a shared machine the CPU time is the loop's own cost).
 
 Usage: python tools/realism_check.py [--trajectory PATH] [--repeats N] [--seed S]
 """
@@ -56,6 +57,7 @@ def main() -> None:
             timing = report["timing"]
             row = {part: timing["loop_us_per_tick"][part] for part in LOOP_PARTS}
             row["wall_us"] = timing["wall_s"] / ticks * 1e6
+            row["cpu_us"] = report["execution"]["loop_cpu_s"] / ticks * 1e6
             row["rtf"] = timing["realtime_factor"]
             rows[name].append(row)
     print(f"{args.trajectory.name}: {args.repeats} run(s) per profile, noise seed {args.seed}")
@@ -74,10 +76,12 @@ def main() -> None:
         print(f"  force [N]: mean in tissue {force['mean_N']:.3f}, peak {force['peak_N']:.3f}")
         parts = ", ".join(f"{part} {med[part]:.2f}" for part in LOOP_PARTS)
         print(f"  loop [us/tick]: {parts}; sum {sum(med[p] for p in LOOP_PARTS):.2f}; "
-              f"wall {med['wall_us']:.2f} -> x{med['rtf']:.1f} real time")
-    ideal = float(np.median([r["wall_us"] for r in rows["ideal"]]))
-    lab = float(np.median([r["wall_us"] for r in rows["lab"]]))
-    print(f"\nlab / ideal loop wall time per tick: {lab / ideal:.2f}")
+              f"wall {med['wall_us']:.2f} -> x{med['rtf']:.1f} real time; CPU "
+              f"{med['cpu_us']:.2f} -> x{1e3 / med['cpu_us']:.1f}")
+    for clock in ("wall", "cpu"):
+        ideal = float(np.median([r[f"{clock}_us"] for r in rows["ideal"]]))
+        lab = float(np.median([r[f"{clock}_us"] for r in rows["lab"]]))
+        print(f"lab / ideal loop {clock} time per tick: {lab / ideal:.2f}")
 
 
 if __name__ == "__main__":

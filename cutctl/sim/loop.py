@@ -37,7 +37,9 @@ tick k-1 (``mj_applyFT`` at the mount), minus the measured joint torques' noise 
 
 Per-tick cost: four clock stamps a tick split the wall time into control (steps
 1-3), tissue (step 4), mj_step (step 5) and logging (step 6 and the stamps);
-``ExecutionRecord.part_ns`` holds each part per tick [ns].
+``ExecutionRecord.part_ns`` holds each part per tick [ns]; the report's
+``loop_cpu_s`` is the loop's process CPU time (on a shared machine the wall time
+also counts the other processes' turns).
 """
 
 from __future__ import annotations
@@ -179,6 +181,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     clock = time.perf_counter_ns
     bar = _progress_bar(n, progress)
     wall_start = time.perf_counter()
+    cpu_start = time.process_time()
     get_state(model, data, log_state[0], STATE_LOGGED)
 
     for k in range(n):
@@ -257,6 +260,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
             bar.update(min(500, n - k))
     end = clock()
     wall_s = time.perf_counter() - wall_start
+    cpu_s = time.process_time() - cpu_start
     if bar is not None:
         bar.close()
     nq, nv = model.nq, model.nv
@@ -279,7 +283,8 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
                            torque=contiguous(external[:, 3:]), in_tissue=log_in,
                            tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
                            part_ns=part_ns, extra={"tissue_force": log_tissue},
-                           report={"realism": {**realism.to_json(), **drawn}})
+                           report={"realism": {**realism.to_json(), **drawn},
+                                   "loop_cpu_s": cpu_s})
 
 
 def _blade_rotations(quaternion: FloatArray, phantom_rotation: FloatArray | None
