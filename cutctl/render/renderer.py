@@ -63,6 +63,28 @@ class FrameOverlay:
     caption: str = ""
 
 
+def add_force_arrow(vscene: mujoco.MjvScene, scene: Scene, data: mujoco.MjData,
+                    force_blade: NDArray[np.float64]) -> bool:
+    """Append the force arrow at the blade (after kinematics); False if none is drawn.
+
+    f_world = R_world_blade f_blade, length ``ARROW_M_PER_N`` · |f|, from the tip, or
+    from just above the phantom's top while the tip is in the tissue (an arrow at 3 mm
+    depth would be hidden inside the phantom). Nothing below ``ARROW_MIN_N``.
+    """
+    magnitude = float(np.linalg.norm(force_blade))
+    if magnitude < ARROW_MIN_N or vscene.ngeom >= vscene.maxgeom:
+        return False
+    start = data.site_xpos[scene.blade_site_id].copy()
+    start[2] = max(start[2], float(scene.config.phantom_position[2]) + ARROW_SURFACE_LIFT_M)
+    rotation = data.site_xmat[scene.blade_site_id].reshape(3, 3)
+    end = start + ARROW_M_PER_N * (rotation @ np.asarray(force_blade, dtype=float))
+    geom = vscene.geoms[vscene.ngeom]
+    init_user_geom(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RGBA)
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M, start, end)
+    vscene.ngeom += 1
+    return True
+
+
 def _font_scale(height: int) -> int:
     """MuJoCo font scale (mjtFontScale, percent) legible at a frame height [px]."""
     for limit, scale in ((300, 50), (560, 100), (900, 150), (1300, 200)):
@@ -160,20 +182,7 @@ class RunRenderer:
         return np.flipud(self._pixels)
 
     def _add_force_arrow(self, force_blade: NDArray[np.float64]) -> None:
-        magnitude = float(np.linalg.norm(force_blade))
-        if magnitude < ARROW_MIN_N or self._vscene.ngeom >= self._vscene.maxgeom:
-            return
-        tip = self.data.site_xpos[self.scene.blade_site_id].copy()
-        # Drawn from the tip, or from just above it while the tip is in the tissue
-        # (an arrow at 3 mm depth would be hidden inside the phantom).
-        surface_z = float(self.scene.config.phantom_position[2]) + ARROW_SURFACE_LIFT_M
-        tip[2] = max(tip[2], surface_z)
-        rotation = self.data.site_xmat[self.scene.blade_site_id].reshape(3, 3)
-        end = tip + ARROW_M_PER_N * (rotation @ np.asarray(force_blade, dtype=float))
-        geom = self._vscene.geoms[self._vscene.ngeom]
-        init_user_geom(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RGBA)
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M, tip, end)
-        self._vscene.ngeom += 1
+        add_force_arrow(self._vscene, self.scene, self.data, force_blade)
 
     def close(self) -> None:
         """Free the MuJoCo and OpenGL contexts."""

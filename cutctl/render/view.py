@@ -22,10 +22,9 @@ from cutctl.render.kerf import (
     KERF_LIFT_M,
     KERF_RGBA,
     add_box_polyline,
-    init_user_geom,
     kerf_path,
 )
-from cutctl.render.renderer import ARROW_M_PER_N, ARROW_RADIUS_M, ARROW_RGBA
+from cutctl.render.renderer import add_force_arrow
 from cutctl.render.replay import Replay
 from cutctl.robot.scene import build_scene
 
@@ -85,7 +84,7 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
     """Open the passive viewer and replay until the window is closed (or the end)."""
     import mujoco.viewer
 
-    scene = build_scene(visual=True)
+    scene = build_scene(config=replay.scene_config, visual=True)
     model, data = scene.model, mujoco.MjData(scene.model)
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     clock = _Clock(float(replay.t[0]), float(replay.t[-1]), speed)
@@ -111,14 +110,8 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
                 for line in kerf.polylines_at(index):
                     world = np.asarray(scene.config.transform_phantom_to_world(line + lift))
                     add_box_polyline(user, world, KERF_HALF_WIDTH_M, KERF_RGBA)
-                if replay.force is not None and user.ngeom < user.maxgeom:
-                    tip = data.site_xpos[scene.blade_site_id].copy()
-                    rotation = data.site_xmat[scene.blade_site_id].reshape(3, 3)
-                    geom = user.geoms[user.ngeom]
-                    init_user_geom(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RGBA)
-                    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, ARROW_RADIUS_M,
-                                         tip, tip + ARROW_M_PER_N * rotation @ replay.force[index])
-                    user.ngeom += 1
+                if replay.force is not None:
+                    add_force_arrow(user, scene, data, replay.force[index])
             labels, values = hud_text(replay, index)
             if clock.paused:
                 labels, values = labels + "\n", values + "\n(paused)"

@@ -307,3 +307,32 @@ def test_gl_backend_order_egl_then_osmesa_only_if_present(
     with pytest.raises(RenderError, match="no OpenGL context") as error:
         gl.make_gl_context(16, 16)
     assert "\n" not in str(error.value)
+
+
+def test_force_arrow_is_the_blade_force_in_the_world() -> None:
+    import mujoco
+
+    from cutctl.render.renderer import ARROW_M_PER_N, ARROW_SURFACE_LIFT_M, add_force_arrow
+
+    scene = build_scene(visual=True)
+    data = mujoco.MjData(scene.model)
+    vscene = mujoco.MjvScene(scene.model, maxgeom=10)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        data.qpos[:7] = np.array([0.0, -0.4, 0.0, -2.3, 0.0, 1.9, 0.785]) + rng.normal(0, 0.1, 7)
+        mujoco.mj_kinematics(scene.model, data)
+        force = rng.normal(0.0, 3.0, 3)  # [N], blade frame
+        vscene.ngeom = 0
+        assert add_force_arrow(vscene, scene, data, force)
+        geom = vscene.geoms[0]
+        rotation = data.site_xmat[scene.blade_site_id].reshape(3, 3)
+        expected = rotation @ force
+        assert np.allclose(geom.mat.reshape(3, 3)[:, 2], expected / np.linalg.norm(expected),
+                           atol=1e-5)
+        assert geom.size[2] == pytest.approx(ARROW_M_PER_N * np.linalg.norm(force), rel=1e-5)
+        tip = data.site_xpos[scene.blade_site_id]
+        surface = scene.config.phantom_position[2] + ARROW_SURFACE_LIFT_M
+        assert np.allclose(geom.pos[:2], tip[:2], atol=1e-6)
+        assert geom.pos[2] == pytest.approx(max(tip[2], surface), abs=1e-6)
+    vscene.ngeom = 0
+    assert not add_force_arrow(vscene, scene, data, np.zeros(3)) and vscene.ngeom == 0
