@@ -4,7 +4,11 @@ The phantom must be the material the humans cut (DESIGN.md "Tissue model"), so
 that the robot's force features, and the expert and z-score objectives built on
 them, mean what they mean for the humans. Two things are fitted, in this order,
 over a sweep of rho (:mod:`cutctl.optimise.sweep`'s machinery: the full chain
-generate → execute (lab realism by default) → features, in a process pool):
+generate → execute in lab realism → features, in a process pool). What is
+calibrated is the *lab* phantom: ``[heterogeneity]`` of the tissue file, its mean
+toughness ``mean_toughness`` included; the ideal (homogeneous) phantom keeps
+``cutting.fracture_toughness``, today's value, so that ``--realism ideal`` stays
+today's world bit for bit.
 
 1. **The heterogeneity** (``[heterogeneity]``: CV and correlation length of the
    toughness field, amplitude and cycle length of the stick–slip) to the *spread*
@@ -32,7 +36,8 @@ normalised to their data set's largest force, so the data fix only the force
 level *relative to* that normalisation: toughness R and ``force_scale_N`` s enter
 the features through R/s (the fracture part; the kerf-wall friction does not scale
 with R). We **hold s = 10 N** (``robots/force_model.toml``: peaks under ~10 N map
-onto the data set's largest force) **and fit R**, because
+onto the data set's largest force) **and fit R** (``heterogeneity.mean_toughness``),
+because
 
 - the calibrated tissue file is then the whole calibration: ``--tissue-config
   FILE`` carries it on its own, and the force model, its settings digest and the
@@ -228,13 +233,15 @@ def fit_toughness(evaluate: Callable[[float], float], target: float, start: Toug
     return ToughnessFit(steps[-1].toughness, tuple(steps), False)
 
 
-def fracture_share(config: Any) -> float:
-    """Fraction of the cutting model's in-plane force that is fracture, on the nominal
-    excision with 2 Hz sawing driven kinematically (:mod:`cutctl.sim.tissue.drive`)."""
+def fracture_share(config: Any, toughness: float) -> float:
+    """Fraction of the cutting model's in-plane force that is fracture at toughness R
+    [J/m²] (homogeneous), on the nominal excision with 2 Hz sawing driven kinematically
+    (:mod:`cutctl.sim.tissue.drive`)."""
     from cutctl.sim.tissue.cutting import CuttingModel
     from cutctl.sim.tissue.drive import Sawing, excision
 
-    model = CuttingModel(config.cutting, config.phantom, config.blade)
+    model = CuttingModel(replace(config.cutting, fracture_toughness=float(toughness)),
+                         config.phantom, config.blade)
     motion = excision(sawing=Sawing(frequency=2.0))
     fracture = friction = 0.0
     dt = float(motion.t[1] - motion.t[0])
@@ -336,7 +343,8 @@ class CalibrationSettings:
         rhos: Validation grid (the screening uses every other value).
         seeds: Seeds per rho.
         workers: Process-pool workers.
-        realism: Realism profile of the executions.
+        realism: Realism profile of the executions: lab (the phantom calibrated is the
+            lab's heterogeneous one; the ideal phantom is today's, left alone).
         cv: Candidate toughness CVs.
         correlation_length: Candidate correlation lengths [m].
         stick_slip_amplitude: Candidate stick–slip amplitudes.
@@ -455,8 +463,8 @@ def candidate_grid(settings: CalibrationSettings, base: Any) -> list[Candidate]:
 
 
 def heterogeneity_values(het: Any, toughness: float) -> dict[tuple[str, str], float]:
-    """The TOML values a candidate (at toughness R) sets."""
-    return {("cutting", "fracture_toughness"): float(toughness),
+    """The TOML values a candidate (at the lab phantom's mean toughness R) sets."""
+    return {("heterogeneity", "mean_toughness"): float(toughness),
             ("heterogeneity", "toughness_cv"): het.toughness_cv,
             ("heterogeneity", "correlation_length"): het.correlation_length,
             ("heterogeneity", "stick_slip_amplitude"): het.stick_slip_amplitude,
@@ -521,7 +529,7 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
     human = human_values()
     human_population = Population.of(human)
     target = human_population.median["Amplitude"]
-    r0 = base.cutting.fracture_toughness
+    r0 = base.heterogeneity.mean_toughness
 
     def tissue_file(name: str, het: Any, toughness: float) -> Path:
         path = work / f"{name}.toml"
@@ -556,7 +564,7 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
             f"{'  <- best' if c is best else ''}")
 
     # 2. Force level: toughness so that the median Amplitude is the humans'.
-    share = fracture_share(base)
+    share = fracture_share(base, r0)
     first_guess = r0 * (1.0 + (target / best.amplitude - 1.0) / share)
     log(f"calibrate: fracture share of the force {share:.3f}; median A {best.amplitude:.4f} at "
         f"R = {r0:g} J/m^2, target {target:.4f}; first guess R = {first_guess:.1f} J/m^2")
@@ -628,7 +636,7 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
         "toughness_steps": [{"toughness": s.toughness, "median_amplitude": s.amplitude}
                             for s in fit.steps],
         "converged": fit.converged,
-        "fitted": {"fracture_toughness": fit.toughness,
+        "fitted": {"mean_toughness": fit.toughness,
                    "toughness_over_force_scale_per_m": fit.toughness / scale,
                    "toughness_cv": het.toughness_cv,
                    "correlation_length": het.correlation_length,
@@ -670,8 +678,6 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--rho", default="1:10:10", metavar="START:STOP:COUNT",
                         help="validation grid (default 1:10:10; screening: every other)")
     parser.add_argument("--workers", type=int, default=2, help="process-pool workers (default 2)")
-    parser.add_argument("--realism", choices=("ideal", "lab"), default="lab",
-                        help="realism of the executions (default lab)")
     parser.add_argument("--tissue-config", type=Path, default=None, metavar="FILE",
                         help="base configuration (default robots/tissue.toml)")
     parser.add_argument("--cv", default="0.25,0.5", help="candidate toughness CVs")
@@ -708,7 +714,6 @@ def calibrate_command(args: argparse.Namespace) -> int:
         raise InputError(f"-o {args.output}: is a directory")
     settings = CalibrationSettings(
         rhos=tuple(float(r) for r in rhos), seeds=args.seeds, workers=args.workers,
-        realism=args.realism,
         cv=_floats(args.cv, "--cv", 0.0, 3.0),
         correlation_length=_floats(args.correlation_length, "--correlation-length",
                                    4 * base.heterogeneity.field_cell, 0.1),
@@ -720,7 +725,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
     report = run_calibration(settings, args.tissue_config, args.output, work,
                              log=lambda line: print(line, flush=True))
     fitted, figures = report["fitted"], report["validation"]
-    print(f"calibrate: R = {fitted['fracture_toughness']:.1f} J/m^2 (force_scale_N held at "
+    print(f"calibrate: R = {fitted['mean_toughness']:.1f} J/m^2 (force_scale_N held at "
           f"{report['held_fixed']['force_scale_N']:g} N), CV {fitted['toughness_cv']:g}, "
           f"correlation length {fitted['correlation_length'] * 1e3:g} mm, stick-slip "
           f"{fitted['stick_slip_amplitude']:g} over {fitted['stick_slip_length'] * 1e3:g} mm")

@@ -75,6 +75,7 @@ def shipped_text() -> str:
     # (value-free edits: the calibrated values may change; the old value becomes a comment)
     (("stick_slip_length = ", "# "), r"missing key heterogeneity\.stick_slip_length"),
     (("toughness_cv = ", "toughness_cv = -0.25 # "), r"heterogeneity\.toughness_cv must be >= 0"),
+    (("mean_toughness = ", "# "), r"missing key heterogeneity\.mean_toughness"),
     (("field_cell = ", 'field_cell = "fine" # '), r"heterogeneity\.field_cell must be a number"),
     (("[cutting]", "[cutting"), r"not valid TOML"),
 ])

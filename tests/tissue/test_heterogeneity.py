@@ -33,11 +33,13 @@ def lab_model(config: TissueConfig, seed: int = 0, **changes: float) -> CuttingM
 
 def make_field(config: TissueConfig, seed: int, **changes: float) -> ToughnessField:
     het = dataclasses.replace(config.heterogeneity, **changes)
-    return ToughnessField(config.cutting.fracture_toughness, het, config.phantom.length,
+    return ToughnessField(het.mean_toughness, het, config.phantom.length,
                           config.phantom.width, seed)
 
 
 def test_ideal_phantom_is_todays_model_bit_for_bit(config: TissueConfig) -> None:
+    # The ideal phantom keeps today's toughness (cutting.fracture_toughness); the lab
+    # phantom's calibrated mean is heterogeneity.mean_toughness.
     model = build_tissue_model("cutting", config, heterogeneous=False, seed=7)
     assert isinstance(model, CuttingModel) and model.toughness_field is None
     result = drive(model, excision(sawing=Sawing(frequency=3.0)))
@@ -47,10 +49,12 @@ def test_ideal_phantom_is_todays_model_bit_for_bit(config: TissueConfig) -> None
 
 
 def test_lab_without_spread_or_stick_slip_is_the_ideal_model(config: TissueConfig) -> None:
-    # CV = 0 and a = 0: the lab code path reduces exactly to R = R0.
+    # CV = 0, a = 0 and the ideal phantom's toughness: the lab code path reduces exactly
+    # to R = R0.
     motion = excision(sawing=Sawing(frequency=3.0))
     ideal = drive(build_tissue_model("cutting", config), motion)
-    flat = drive(lab_model(config, 3, toughness_cv=0.0, stick_slip_amplitude=0.0), motion)
+    flat = drive(lab_model(config, 3, toughness_cv=0.0, stick_slip_amplitude=0.0,
+                           mean_toughness=config.cutting.fracture_toughness), motion)
     assert np.array_equal(ideal.force, flat.force)
     assert np.array_equal(ideal.torque, flat.torque)
 
@@ -81,7 +85,7 @@ def test_field_statistics_are_the_configured_ones(config: TissueConfig,
     het = dataclasses.replace(config.heterogeneity, **changes)
     fields = [make_field(config, seed, **changes) for seed in range(12)]
     values = np.stack([f.values for f in fields])
-    mean = config.cutting.fracture_toughness
+    mean = het.mean_toughness
     # Lognormal with mean R0 and the configured CV (pooled over 12 seeds).
     assert values.mean() == pytest.approx(mean, rel=0.05)
     assert values.std() / values.mean() == pytest.approx(het.toughness_cv, rel=0.1)
@@ -187,4 +191,6 @@ def test_parameters_are_checked(config: TissueConfig) -> None:
     with pytest.raises(ConfigError, match=r"heterogeneity\.stick_slip_amplitude"):
         dataclasses.replace(config.heterogeneity, stick_slip_amplitude=1.5)
     with pytest.raises(ConfigError, match=r"heterogeneity\.toughness_cv"):
-        HeterogeneityParameters(-0.1, 0.005, 0.0005, 0.2, 0.001)
+        HeterogeneityParameters(1000.0, -0.1, 0.005, 0.0005, 0.2, 0.001)
+    with pytest.raises(ConfigError, match=r"heterogeneity\.mean_toughness"):
+        HeterogeneityParameters(-1.0, 0.1, 0.005, 0.0005, 0.2, 0.001)

@@ -147,11 +147,12 @@ Approximations (deliberate, for a few µs a tick):
 
 The lab phantom (:mod:`cutctl.sim.tissue.heterogeneity`). With a
 ``heterogeneity`` the toughness R of the fracture law is not the constant R₀
-but R(x_tip, y_tip)·m: a seeded lognormal field over the phantom read at the
+but R(x_tip, y_tip)·m: a seeded lognormal field over the phantom (mean
+``heterogeneity.mean_toughness``, the lab phantom's calibrated toughness) read at the
 tip, times the crack front's stick–slip load factor m, which rises with the
 advance into virgin material (|u_n|·L_v/L) from 1 − a to 1 + a and then drops
-back (the crack runs). The cap c_max and the Maxwell spring K stay those of R₀
-(material constants, not functions of a seed's field): on a patch tougher than
+back (the crack runs). The cap c_max and the Maxwell spring K are those of the
+field's mean (material constants, not functions of a seed's field): on a patch tougher than
 R₀ the cap can bind at |s| ≲ 3ε, which widens the regularisation there.
 (Not to be confused with step 4's stick/slip of the *blade*, a velocity reversal
 within a tick.) Without one (ideal), every operation is the homogeneous model's,
@@ -295,7 +296,7 @@ class CuttingModel:
         self.heterogeneity = heterogeneity
         self.seed = int(seed)
         self._field = (None if heterogeneity is None else
-                       ToughnessField(params.fracture_toughness, heterogeneity, phantom.length,
+                       ToughnessField(heterogeneity.mean_toughness, heterogeneity, phantom.length,
                                       phantom.width, self.seed))
         self._field_lookup = (self._field.lookup_constants() if self._field is not None
                               else (0.0, 0.0, 0.0, 0, 0, 0, []))
@@ -310,7 +311,10 @@ class CuttingModel:
         self._half_width = 0.5 * phantom.width  # [m]
         self._thickness = phantom.thickness  # [m]
         self._edge = blade.edge_length  # [m]
-        self._toughness = params.fracture_toughness  # [N/m]
+        # R0: the homogeneous (ideal) phantom's toughness, or the lab phantom's mean.
+        nominal = (params.fracture_toughness if heterogeneity is None
+                   else heterogeneity.mean_toughness)
+        self._toughness = nominal  # [N/m]
         self._mu = params.friction_coefficient
         self._k = params.wall_stiffness  # [N/m^2]
         self._c = params.wall_damping  # [N s/m^2]
@@ -322,7 +326,7 @@ class CuttingModel:
         self._inv_realign = 1.0 / params.kerf_realign_length  # [1/m]
         self._lookahead = params.kerf_lookahead  # [m]
         # Bound of the steady damping coefficient c and the Maxwell spring K = c_max / tau.
-        self._c_max = ((0.5 * params.fracture_toughness + 2.0 * params.friction_coefficient
+        self._c_max = ((0.5 * nominal + 2.0 * params.friction_coefficient
                         * self._clamp) / params.regularisation_speed
                        + params.wall_viscosity)  # [N s/m^2]
         self._stiffness = self._c_max / params.relaxation_time  # K [N/m^2]

@@ -11,7 +11,9 @@ g a standard Gaussian random field with the Gaussian correlation
 
     E[g(p) g(p + r)] = exp(−|r|² / (2 ℓ²)),
 
-so that E[R] = R₀ (the configured ``cutting.fracture_toughness``), R's
+so that E[R] = R₀ (``heterogeneity.mean_toughness``: the lab phantom's toughness,
+fitted by ``cutctl calibrate``; the ideal, homogeneous phantom keeps
+``cutting.fracture_toughness``, today's value, so that ideal stays today's world), R's
 coefficient of variation is CV exactly and R > 0 everywhere; ℓ is the
 *correlation length*: log-toughness at two points ℓ apart is correlated
 e^(−1/2) = 0.61. ``g`` is sampled on a grid of square cells (``field_cell``)
@@ -78,6 +80,8 @@ class HeterogeneityParameters:
     """Parameters of the lab phantom's toughness field and stick–slip (SI units).
 
     Attributes:
+        mean_toughness: R₀, the lab phantom's mean toughness [J/m² = N/m] (fitted by
+            ``cutctl calibrate``; the ideal phantom keeps ``cutting.fracture_toughness``).
         toughness_cv: CV, coefficient of variation of the toughness over the phantom [-].
         correlation_length: ℓ, correlation length of the log-toughness [m].
         field_cell: Side of the field's grid cells [m].
@@ -85,6 +89,7 @@ class HeterogeneityParameters:
         stick_slip_length: ℓ_s, mean crack advance per stick–slip cycle [m].
     """
 
+    mean_toughness: float = field(metadata={"min": 0.0})  # [J/m^2]
     toughness_cv: float = field(metadata={"min": 0.0, "max": 3.0})  # [-]
     correlation_length: float = field(metadata={"min": 1e-4, "max": 0.1})  # [m]
     field_cell: float = field(metadata={"min": 1e-4, "max": 0.01})  # [m]
