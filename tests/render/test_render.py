@@ -336,3 +336,39 @@ def test_force_arrow_is_the_blade_force_in_the_world() -> None:
         assert geom.pos[2] == pytest.approx(max(tip[2], surface), abs=1e-6)
     vscene.ngeom = 0
     assert not add_force_arrow(vscene, scene, data, np.zeros(3)) and vscene.ngeom == 0
+
+
+def test_refused_run_replays_its_reference(short_run: tuple[ExecutionResult, Path],
+                                           tmp_path: Path) -> None:
+    import imageio_ffmpeg
+
+    result, _ = short_run
+    run_dir = tmp_path / "refused"
+    run_dir.mkdir()
+    ik_keys = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
+    np.savez(run_dir / "log.npz", **{k: result.log[k] for k in ik_keys})
+    replay = load_replay(run_dir)
+    assert not replay.measured and np.array_equal(replay.q, result.log["q_ref"])
+    output = tmp_path / "refused.mp4"
+    assert main(["render", str(run_dir), "-o", str(output), "--fps", "2", "--size", "64x48",
+                 "--quiet"]) == 0
+    reader = imageio_ffmpeg.read_frames(str(output))
+    next(reader)
+    assert sum(1 for _ in reader) == round(replay.duration * 2)
+
+
+def test_execute_video_without_gl_exits_2_before_running(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    import cutctl.render.gl as gl
+
+    def no_gl(width: int, height: int) -> None:
+        raise RenderError("no OpenGL context for rendering (egl: none)")
+
+    monkeypatch.setattr(gl, "make_gl_context", no_gl)
+    out = tmp_path / "run"
+    code = main(["execute", str(TRAJECTORIES_DIR / "example.npz"), "--out", str(out),
+                 "--video", "--quiet"])
+    assert code == 2 and "OpenGL" in capsys.readouterr().err
+    assert not out.exists() or list(out.iterdir()) == []
