@@ -116,8 +116,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     log_position = np.empty((n, 3))  # blade tip, phantom frame [m]
     log_quat = np.empty((n, 4))  # blade axes, phantom frame, wxyz
     log_sensor = np.empty((n, 6))  # the raw reading with its error, compensated after
-    log_tissue = np.empty((n, 3))
-    log_in = np.zeros(n, dtype=bool)
+    log_tissue = np.empty((n, 4))  # the tissue model's force (phantom frame), in tissue
     stamps = [array("q", bytes(8 * n)) for _ in range(4)]  # clock [ns] at each part's start
 
     body = scene.scalpel_body_id
@@ -146,6 +145,9 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     weight = scene.scalpel.mass * model.opt.gravity  # (3,) world [N]
     compensation = _compensation_matrix(model, mount, body)
     weight_local = np.zeros(3)
+    weight_along_z = not weight[:2].any()
+    compensation_z = compensation * weight[2]  # G m g_z
+    mount_row_z = mount_rotation[2]
     compensated = np.zeros(6)
     compensated_rows = compensated.reshape(2, 3)
     load_neg = np.zeros(6)
@@ -220,21 +222,19 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
         stamp_tissue[k] = clock()
         # 4. The tissue's wrench on the scalpel (world frame, at its CoM).
         wrench = tissue_wrench(blade, dt)
-        force = wrench.force
-        torque = wrench.torque
-        if phantom_rotation is not None:
-            force = phantom_rotation @ force
-            torque = phantom_rotation @ torque
+        fx, fy, fz = wrench.force.tolist()
+        log_tissue[k] = (fx, fy, fz, wrench.in_tissue)
+        if phantom_rotation is None:
+            mx, my, mz = wrench.torque.tolist()
+        else:  # to the world frame
+            fx, fy, fz = (phantom_rotation @ wrench.force).tolist()
+            mx, my, mz = (phantom_rotation @ wrench.torque).tolist()
         # At the CoM: the torque about the tip plus (tip - com) x f, in Python floats.
-        fx, fy, fz = force.tolist()
-        mx, my, mz = torque.tolist()
         tx, ty, tz = tip.tolist()
         cx, cy, cz = com.tolist()
         lx, ly, lz = tx - cx, ty - cy, tz - cz
         xfrc_body[:] = (fx, fy, fz, mx + (ly * fz - lz * fy), my + (lz * fx - lx * fz),
                         mz + (lx * fy - ly * fx))
-        log_tissue[k] = wrench.force
-        log_in[k] = wrench.in_tissue
         stamp_step[k] = clock()
         step2(model, data)  # 5. accelerations, sensors, integration
         stamp_log[k] = clock()
@@ -247,8 +247,11 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
             reading = sensor
         log_sensor[k] = reading
         if feed_load:  # -W_ext = R (s + G R^T m g), force and torque rows at once
-            dot(weight, mount_rotation, out=weight_local)  # R^T m g
-            dot(compensation, weight_local, out=compensated)
+            if weight_along_z:  # R^T m g = m g_z (row z of R): one product
+                dot(compensation_z, mount_row_z, out=compensated)
+            else:
+                dot(weight, mount_rotation, out=weight_local)  # R^T m g
+                dot(compensation, weight_local, out=compensated)
             compensated += reading
             dot(compensated_rows, mount_rotation_t, out=load_neg_rows)
         if phantom_rotation is None:
@@ -280,9 +283,10 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     return ExecutionRecord(t=reference.t.copy(), q=contiguous(log_state[:n, :nq]),
                            qd=contiguous(log_state[:n, nq:nq + nv]), tau=contiguous(tau),
                            pose_sim=log_pose, force=contiguous(external[:, :3]),
-                           torque=contiguous(external[:, 3:]), in_tissue=log_in,
+                           torque=contiguous(external[:, 3:]),
+                           in_tissue=log_tissue[:, 3] != 0.0,
                            tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
-                           part_ns=part_ns, extra={"tissue_force": log_tissue},
+                           part_ns=part_ns, extra={"tissue_force": contiguous(log_tissue[:, :3])},
                            report={"realism": {**realism.to_json(), **drawn},
                                    "loop_cpu_s": cpu_s})
 
