@@ -69,9 +69,11 @@ def main() -> int:
         for control in ("position", "torque"):
             executor = FciExecutor(host, panda, FciSettings(control=control, realtime=False))
             fci = executor.run(reference).report["fci"]
-            own, ctl, wr = (fci["tick_us"][k] for k in ("own", "control", "write"))
+            own, ctl, mod, wr = (fci["tick_us"][k] for k in ("own", "control", "model",
+                                                              "write"))
             print(f"{control:8s} own median {own['median']:6.1f} us  p99 {own['p99']:6.1f} us "
-                  f"(control {ctl['median']:.1f}/{ctl['p99']:.1f}, writeOnce "
+                  f"(control {ctl['median']:.1f}/{ctl['p99']:.1f}, Model "
+                  f"{mod['median']:.1f}/{mod['p99']:.1f}, writeOnce "
                   f"{wr['median']:.1f}/{wr['p99']:.1f})  success rate min "
                   f"{fci['command_success_rate']['min']:.3f}  lost cycles {fci['lost_cycles']}"
                   f"  p99/1 ms = {own['p99'] / 1000:.3f}")

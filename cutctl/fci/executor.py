@@ -64,7 +64,7 @@ CONTROL_MODES = ("position", "torque")
 # Joint stiffness of the robot's internal joint impedance controller in position mode
 # [N m/rad] (libfranka's example default, examples_common.cpp).
 JOINT_IMPEDANCE = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
-TICK_PARTS = ("control", "write", "wait")
+TICK_PARTS = ("control", "model", "write", "wait")
 
 
 @dataclass(frozen=True)
@@ -278,7 +278,7 @@ class FciExecutor:
         log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
         log_tau_d = session.tau_desired
         log_rate, log_dt = session.success_rate, session.robot_dt
-        part_control, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+        part_control, _, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
         joint_positions = franka.JointPositions
         clock = time.perf_counter_ns
         t_written = clock()
@@ -313,7 +313,8 @@ class FciExecutor:
         log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
         log_tau_d = session.tau_desired
         log_rate, log_dt = session.success_rate, session.robot_dt
-        part_control, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+        part_control, part_model, part_write, part_wait = (session.part_ns[p]
+                                                           for p in TICK_PARTS)
         torques = franka.Torques
         mass_matrix = np.zeros((7, 7))
         mass_flat = mass_matrix.reshape(49)  # libfranka's mass is column-major (symmetric)
@@ -330,8 +331,10 @@ class FciExecutor:
             log_wrench[k] = state.O_F_ext_hat_K
             log_rate[k] = state.control_command_success_rate
             log_dt[k] = period.to_sec()
+            tm0 = clock()
             mass_flat[:] = model.mass(state)
             coriolis[:] = model.coriolis(state)
+            tm1 = clock()
             tau = law.compute(mass_matrix, coriolis, log_q[k], log_qd[k], q_cmd[k], qd_cmd[k],
                               qdd_cmd[k])
             command = torques(tau.tolist())
@@ -341,7 +344,8 @@ class FciExecutor:
             control.writeOnce(command)
             t2 = clock()
             part_wait[k] = t0 - t_written
-            part_control[k] = t1 - t0
+            part_model[k] = tm1 - tm0
+            part_control[k] = t1 - t0 - (tm1 - tm0)
             part_write[k] = t2 - t1
             t_written = t2
             session.ticks = k + 1
@@ -388,7 +392,8 @@ class FciExecutor:
         ticks = session.ticks
         rate = session.success_rate[:ticks]
         excision_rate = session.success_rate[n_approach:ticks]
-        own_ns = session.part_ns["control"][:ticks] + session.part_ns["write"][:ticks]
+        parts = session.part_ns
+        own_ns = parts["control"][:ticks] + parts["model"][:ticks] + parts["write"][:ticks]
         robot_dt = session.robot_dt[1:ticks]
         approach_end = min(ticks, n_approach + 1)
         approach_error = (np.abs(session.q[:approach_end] - approach.q[:approach_end]).max()
@@ -404,10 +409,12 @@ class FciExecutor:
             "libfranka_errors": [] if fault is None else [fault[0]],
             "lost_cycles": int(np.sum(np.maximum(0, np.round(robot_dt * 1e3) - 1))),
             "tick_us": {"own": _stats_us(own_ns),
-                        "control": _stats_us(session.part_ns["control"][:ticks]),
-                        "write": _stats_us(session.part_ns["write"][:ticks]),
-                        "note": "own = state copy + command (control) + writeOnce (write); "
-                                "the rest of the 1 ms cycle waits in readOnce"},
+                        "control": _stats_us(parts["control"][:ticks]),
+                        "model": _stats_us(parts["model"][:ticks]),
+                        "write": _stats_us(parts["write"][:ticks]),
+                        "note": "own = state copy + law + command (control) + libfranka's "
+                                "Model, M(q) and Coriolis (model, torque mode) + writeOnce "
+                                "(write); the rest of the 1 ms cycle waits in readOnce"},
             "approach": {"duration_s": float(approach.t[-1]), "ticks": int(n_approach),
                          "max_joint_error_rad": float(approach_error)},
             "payload": {"mass_kg": payload.mass, "com_flange_m": payload.com_flange.tolist()},
