@@ -3,17 +3,21 @@
 Frames are piped raw (RGB24) to the ffmpeg binary that ships in the imageio-ffmpeg
 wheel (``imageio_ffmpeg.write_frames``), encoded with libx264 (``-preset ultrafast``,
 the cheapest on CPU; CRF 23, yuv420p so that every player reads it, ``+faststart``).
-ffmpeg runs as its own process, so encoding overlaps rendering on a second core. The file is written
-under a temporary name beside the target and renamed when complete
-(:func:`cutctl.files.atomic_path`); a failure leaves no file behind.
+ffmpeg runs as its own process, so encoding overlaps rendering on a second core, and
+frames are fed to it from a thread, so the pipe write overlaps the next frame's
+render. The file is written under a temporary name beside the target and renamed
+when complete (:func:`cutctl.files.atomic_path`); a failure leaves no file behind.
 """
 
 from __future__ import annotations
 
+import queue
 import re
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -86,6 +90,50 @@ def parse_fps(text: str | float) -> float:
     return fps
 
 
+class _FrameSender:
+    """Feeds frames to ffmpeg from a thread, so that rendering frame k + 1 overlaps
+    writing frame k into the pipe (the write releases the GIL); a bounded queue keeps
+    at most ``depth`` frames in memory. An error of the writer is raised by the next
+    ``put`` or by ``finish``."""
+
+    def __init__(self, writer: Any, depth: int = 3) -> None:
+        self._writer = writer
+        self._queue: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        writer.send(None)  # start ffmpeg
+        self._thread = threading.Thread(target=self._run, name="ffmpeg-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            frame = self._queue.get()
+            if frame is None:
+                return
+            if self._error is None:
+                try:
+                    self._writer.send(frame)
+                except BaseException as exc:  # reported to the rendering thread
+                    self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise RuntimeError(str(self._error)) from self._error
+
+    def put(self, frame: np.ndarray) -> None:
+        self._raise()
+        self._queue.put(frame)
+
+    def finish(self) -> None:
+        """Wait until every frame is written."""
+        self.stop()
+        self._raise()
+
+    def stop(self) -> None:
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+
+
 def render_video(replay: Replay, output: Path, fps: float = 30.0,
                  size: tuple[int, int] = (1280, 720), camera: str = "overview",
                  scene: Scene | None = None) -> VideoStats:
@@ -109,18 +157,20 @@ def render_video(replay: Replay, output: Path, fps: float = 30.0,
             pix_fmt_out="yuv420p", macro_block_size=2, ffmpeg_log_level="error",
             output_params=["-preset", X264_PRESET, "-crf", str(X264_CRF),
                            "-movflags", "+faststart"])
+        sender = _FrameSender(writer)
         try:
-            writer.send(None)  # start ffmpeg
             for index in samples:
                 tick = time.perf_counter()
                 frame = renderer.render(replay.q[index],
                                         frame_overlay(replay, int(index), kerf, renderer,
                                                       camera))
                 render_times.append(time.perf_counter() - tick)
-                writer.send(np.ascontiguousarray(frame))
-        except (OSError, RuntimeError, BrokenPipeError) as exc:
+                sender.put(np.ascontiguousarray(frame))  # a copy: the renderer reuses its
+            sender.finish()
+        except (OSError, RuntimeError) as exc:
             raise RenderError(f"ffmpeg failed writing {output}: {exc}") from exc
         finally:
+            sender.stop()
             writer.close()
         backend = renderer.backend
     wall = time.perf_counter() - start
