@@ -244,9 +244,11 @@ def _add_cameras(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     overview_pos = top + np.array([0.55, -0.85, 0.42])
     world.add_camera(name="overview", pos=overview_pos.tolist(), fovy=40.0,
                      quat=_look_at_quaternion(overview_pos, np.array([0.33, 0.0, 0.40])))
-    blade_pos = top + _phantom_rotation(config) @ np.array([0.07, -0.12, 0.075])
+    rotation = _phantom_rotation(config)
+    blade_pos = top + rotation @ np.array([0.055, -0.095, 0.07])
+    blade_target = top + rotation @ np.array([0.0, 0.004, 0.008])  # the ellipse, blade above
     world.add_camera(name="blade", pos=blade_pos.tolist(), fovy=36.0,
-                     quat=_look_at_quaternion(blade_pos, top + np.array([0.0, 0.0, 0.004])))
+                     quat=_look_at_quaternion(blade_pos, blade_target))
     top_pos = top + np.array([0.0, 0.0, 0.9])  # high and narrow: the hand stays small
     phantom_y = _phantom_rotation(config)[:, 1]  # image up = phantom y, phantom x to the right
     world.add_camera(name="top", pos=top_pos.tolist(), fovy=10.0,
