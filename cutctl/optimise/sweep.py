@@ -237,9 +237,17 @@ def _pool_context() -> Any:
 
 
 def _prepare_worker(settings: TrialSettings) -> None:
-    """Pool initializer of the real chain: load the models, scene and reference data once
-    per worker (:func:`cutctl.optimise.trial.prepare_worker`). A failure is left for the
+    """Pool initializer of the real chain: one BLAS thread per worker (the workers are the
+    parallelism, as Ray's OMP_NUM_THREADS=1; idle OpenBLAS threads spinning beside the
+    other worker's would only steal its core), then the models, scene and reference data,
+    loaded once (:func:`cutctl.optimise.trial.prepare_worker`). A failure is left for the
     trials to report with their reason (an initializer that raises breaks the pool)."""
+    try:
+        from threadpoolctl import threadpool_limits  # with scikit-learn
+
+        threadpool_limits(1)
+    except ImportError:
+        pass
     try:
         prepare_worker(settings)
     except Exception:  # the first trial meets the same error and records it
