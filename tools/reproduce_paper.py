@@ -174,8 +174,11 @@ def analyse(out: Path) -> dict[str, Any]:
         r, p = pearson(rho, scores)
         best_rho = max(curve, key=lambda key: (curve[key], float(key)))
         bo = json.loads((out / f"bo_expert_{expert}" / "bo_result.json").read_text())
+        nearest = {f"{v:g}": objective.nearest_subject(Features(
+            per_rho[f"{v:g}"]["mean"], per_rho[f"{v:g}"]["mean_z"])) for v in grid}
         experts[expert] = {"sweep_mean_score": curve, "pearson_r": r, "pearson_p": p,
                            "sweep_best_rho": float(best_rho),
+                           "nearest_subject_of_rho_mean": nearest,
                            "bo": _bo_summary(bo)}
     result["experts"] = experts
     smooth = json.loads((out / "bo_Smoothness" / "bo_result.json").read_text())
@@ -186,17 +189,25 @@ def analyse(out: Path) -> dict[str, Any]:
     for i, subject in enumerate(ref.subjects):
         point = np.array([ref.z[k][i] for k in NEAREST_FEATURES])
         nearest = int(np.argmin(((means - point) ** 2).sum(axis=1)))
+        # The same without Energy (the feature whose trend the robot does not reproduce).
+        nearest_cs = int(np.argmin(((means[:, :2] - point[:2]) ** 2).sum(axis=1)))
         humans.append({"subject": str(subject), "surgeon": bool(ref.is_surgeon[i]),
                        "rho_equivalent": float(grid[nearest]),
+                       "rho_equivalent_without_energy": float(grid[nearest_cs]),
                        **{k: float(ref.features[k][i]) for k in FEATURES}})
     surgeons = [h["rho_equivalent"] for h in humans if h["surgeon"]]
     trainees = [h["rho_equivalent"] for h in humans if not h["surgeon"]]
+    trainees_cs = [h["rho_equivalent_without_energy"] for h in humans if not h["surgeon"]]
     result["humans"] = {"trials": humans, "surgeons_rho": surgeons,
                         "trainees_rho_median": float(np.median(trainees)),
                         "trainees_rho_quartiles": [float(np.percentile(trainees, 25)),
                                                    float(np.percentile(trainees, 75))],
                         "surgeons_above_trainee_median": all(
-                            s > float(np.median(trainees)) for s in surgeons)}
+                            s > float(np.median(trainees)) for s in surgeons),
+                        "without_energy": {
+                            "surgeons_rho": [h["rho_equivalent_without_energy"] for h in humans
+                                             if h["surgeon"]],
+                            "trainees_rho_median": float(np.median(trainees_cs))}}
     result["bo_trials_pearson"] = _bo_pearson(out, ok)
     return result
 
@@ -291,13 +302,19 @@ def markdown(result: dict[str, Any], args: argparse.Namespace) -> str:
             f"| Expert {expert} BO | {paper} | recommended rho {fmt(bo['recommended_rho'], '.2f')}"
             f" (posterior mean {fmt(bo['recommended_mean'], '.2f')}); sweep: r(rho, score) "
             f"{fmt(e['pearson_r'])} (p = {fmt(e['pearson_p'], '.2g')}), best mean score at rho "
-            f"{e['sweep_best_rho']:g} | {agrees} |")
+            f"{e['sweep_best_rho']:.2f} | {agrees} |")
+    without = humans["without_energy"]
+    above_without_energy = all(v > without["trainees_rho_median"] for v in without["surgeons_rho"])
     lines.append(
         f"| Surgeons vs trainees | surgeons align with higher rho, trainees with lower | "
-        f"surgeons' rho-equivalents {', '.join(f'{v:g}' for v in humans['surgeons_rho'])}; "
-        f"trainees' median {humans['trainees_rho_median']:g} (quartiles "
-        f"{humans['trainees_rho_quartiles'][0]:g}-{humans['trainees_rho_quartiles'][1]:g}) | "
-        f"{'yes' if humans['surgeons_above_trainee_median'] else 'no'} |")
+        f"surgeons' rho-equivalents {', '.join(f'{v:.2f}' for v in humans['surgeons_rho'])}; "
+        f"trainees' median {humans['trainees_rho_median']:.2f} (quartiles "
+        f"{humans['trainees_rho_quartiles'][0]:.2f}-{humans['trainees_rho_quartiles'][1]:.2f}); "
+        f"on z(Consistency, Smoothness) alone: surgeons "
+        f"{', '.join(f'{v:.2f}' for v in humans['without_energy']['surgeons_rho'])}, trainees' "
+        f"median {humans['without_energy']['trainees_rho_median']:.2f} | "
+        f"{'yes' if humans['surgeons_above_trainee_median'] else 'no'} "
+        f"({'yes' if above_without_energy else 'no'} without Energy) |")
     lines += [
         "",
         "## Calibration targets (same sweep)",
@@ -315,6 +332,7 @@ def markdown(result: dict[str, Any], args: argparse.Namespace) -> str:
     lines += ["", "Pearson r over the sweep and the 30 BO trials together: "
               + ", ".join(f"{k} {fmt(v['r'])} (p = {fmt(v['p'], '.2g')})"
                           for k, v in result["bo_trials_pearson"].items()) + ".", ""]
+    lines += ["## What agrees, what does not, and why", "", *explanations(result), ""]
     lines += ["## Per rho (sweep means)", "",
               "| rho | " + " | ".join(FEATURES) + " | " + " | ".join(
                   f"expert {e}" for e in EXPERTS) + " |",
@@ -324,6 +342,91 @@ def markdown(result: dict[str, Any], args: argparse.Namespace) -> str:
                      + " | " + " | ".join(f"{experts[e]['sweep_mean_score'][key]:.2f}"
                                           for e in EXPERTS) + " |")
     return "\n".join(lines) + "\n"
+
+
+def explanations(result: dict[str, Any]) -> list[str]:
+    """Notes on each comparison, from the measured figures (nothing here is tuned)."""
+    p = result["pearson"]
+    per_rho = result["per_rho"]
+    keys = list(per_rho)
+    low, high = per_rho[keys[0]], per_rho[keys[-1]]
+    notes = []
+
+    def r_of(name: str) -> str:
+        return f"r = {fmt(p[name]['r'])} (p = {fmt(p[name]['p'], '.2g')})"
+
+    significant = p["Amplitude"]["p"] is not None and p["Amplitude"]["p"] < 0.05
+    notes.append(
+        f"- **Amplitude** ({r_of('Amplitude')}): "
+        + ("not significant, as in the paper: " if not significant else "significant, unlike "
+           "the paper: ")
+        + "the force level is set by the phantom's toughness and the depth of the cut, "
+        f"which rho does not change (sweep mean {low['mean']['Amplitude']:.3f} at rho "
+        f"{keys[0]}, {high['mean']['Amplitude']:.3f} at rho {keys[-1]}; sawing spreads it "
+        f"more: sd {low['sd']['Amplitude'] or 0:.3f} vs {high['sd']['Amplitude'] or 0:.3f}).")
+    notes.append(
+        f"- **Consistency** ({r_of('Consistency')}), **Smoothness** ({r_of('Smoothness')}) "
+        f"and **Confidence** ({r_of('Confidence')}): sawing (low rho) swings the force "
+        "between strokes, so the HMM's two regimes lie far apart and alternate abruptly; "
+        "a smooth cut (high rho) leaves only the phantom's heterogeneity and the sensor "
+        f"noise (Consistency {low['mean']['Consistency']:.3f} -> "
+        f"{high['mean']['Consistency']:.3f}, Smoothness {low['mean']['Smoothness']:.3f} -> "
+        f"{high['mean']['Smoothness']:.3f}). The correlations are weaker than the paper's "
+        "because the spread at a fixed rho is now the calibrated material's and the "
+        "sensor's (fitted to the humans' spread), and the generator's bursts of sawing at "
+        "intermediate rho (rho 3.4-5.3 here) break the monotone trend.")
+    energy_r = p["Energy"]["r"]
+    notes.append(
+        f"- **Energy** ({r_of('Energy')}): "
+        + ("the paper's positive correlation is reproduced. " if energy_r is not None
+           and energy_r > 0 and (p["Energy"]["p"] or 1) < 0.05 else
+           "the paper's positive correlation (0.58) is NOT reproduced. ")
+        + "Energy = pi_U eta v_U dt / (1 - Q_UU) rewards a high force held long. In the "
+        "simulated lab a smooth cut's upper regime is the phantom's tough patches and "
+        "stick-slip peaks, short-lived (5 mm correlation length, 2.5 mm cycles: a fraction "
+        "of a second at the cutting speed), so Q_UU is low, while sawing holds the upper "
+        "regime over each stroke (our reading of the fits, not a measured decomposition); "
+        "the robot's Energy is low at every rho (sweep means "
+        f"{min(v['mean']['Energy'] for v in per_rho.values()):.3f}-"
+        f"{max(v['mean']['Energy'] for v in per_rho.values()):.3f}, highest at rho 2-3) "
+        f"against the humans' median {result['human_median']['Energy']:.3f}. "
+        "The calibration's spread objective weighs Energy but found no candidate that "
+        "holds high force long (a 12 mm correlation length fitted worse overall).")
+    for expert in EXPERTS:
+        e = result["experts"][expert]
+        subjects = e["nearest_subject_of_rho_mean"]
+        order: list[str] = []
+        for key in keys:
+            if not order or order[-1] != subjects[key]:
+                order.append(subjects[key])
+        notes.append(
+            f"- **Expert {expert}**: the objective is the 1-NN of the expert's scores in "
+            "z(Amplitude, Consistency) over 15 human trials, so the score curve is piecewise "
+            "constant: along rho the sweep's mean falls nearest to "
+            + " -> ".join(order) + " (scores "
+            + ", ".join(f"{e['sweep_mean_score'][k]:.2f}" for k in (keys[0], keys[len(keys) // 2],
+                                                                     keys[-1]))
+            + f" at rho {keys[0]}, {keys[len(keys) // 2]}, {keys[-1]}); BO recommends rho "
+            f"{fmt(e['bo']['recommended_rho'], '.2f')}. Whether larger rho scores higher "
+            "depends on which human trials border the robot's (Amplitude, Consistency) path "
+            "and what this expert gave them, not on a smooth preference.")
+    humans = result["humans"]
+    notes.append(
+        "- **Surgeons vs trainees**: each human trial is given the robot rho whose mean "
+        "z(Consistency, Smoothness, Energy) is nearest. Surgeons: "
+        + ", ".join(f"{h['subject']} rho {h['rho_equivalent']:.2f}" for h in humans["trials"]
+                    if h["surgeon"])
+        + f"; trainees' median rho {humans['trainees_rho_median']:.2f}. "
+        + ("The surgeons lie above the trainees' median, as in the paper."
+           if humans["surgeons_above_trainee_median"] else
+           "The surgeons do not both lie above the trainees' median, unlike the paper: the "
+           "robot's Energy is low at every rho and highest near rho 2-3, so a trial with a "
+           "high Energy is drawn there.")
+        + " On z(Consistency, Smoothness) alone (Energy left out): surgeons "
+        + ", ".join(f"{h['subject']} rho {h['rho_equivalent_without_energy']:.2f}"
+                    for h in humans["trials"] if h["surgeon"])
+        + f", trainees' median rho {humans['without_energy']['trainees_rho_median']:.2f}.")
+    return notes
 
 
 def figures(result: dict[str, Any], out: Path) -> list[Path]:

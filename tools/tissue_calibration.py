@@ -15,7 +15,12 @@ Columns (forces the tissue applies to the blade, N):
   vertical min/max  F_z (> 0 pushes the blade up);
   |F| peak          largest force magnitude.
 
+``--lab SEED`` drives the lab phantom instead (the toughness field of that seed and
+the stick–slip of ``[heterogeneity]``): its mean toughness is the calibrated one, so
+the figures are larger than the ideal phantom's.
+
 Usage: python tools/tissue_calibration.py [--kind cutting|viscoelastic] [--config PATH]
+           [--lab SEED]
 """
 
 from __future__ import annotations
@@ -62,8 +67,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kind", default="cutting", choices=("cutting", "viscoelastic"))
     parser.add_argument("--config", type=Path, default=None, help="tissue TOML file")
+    parser.add_argument("--lab", type=int, default=None, metavar="SEED",
+                        help="the heterogeneous lab phantom with this field seed")
     args = parser.parse_args()
-    model = load_tissue_model(args.kind, args.config)
+    model = load_tissue_model(args.kind, args.config, heterogeneous=args.lab is not None,
+                              seed=args.lab or 0)
     print(f"tissue model: {args.kind}; forces in N")
     print(f"{'cut':<36} {'travel':>6} {'':>6}   {'-Fx_bl':>6} {'':>6}   {'lat.':>6}   "
           f"{'vert.':>6} {'':>6}   {'|F|':>6}")
