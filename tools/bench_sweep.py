@@ -14,8 +14,11 @@ same number of workers, in this order on this machine, and prints for each:
 ``--root DIR`` benchmarks the checkout at DIR (e.g. a ``git worktree`` of an older
 commit): its package is imported (workers too, through PYTHONPATH).
 
+``--realism ideal`` runs the trials without the lab realism (friction, delay, noise),
+as the code before the realism profiles did.
+
 Usage: python tools/bench_sweep.py [--root DIR] [--trials 12] [--workers 2]
-       [--backends pool,ray]
+       [--backends pool,ray] [--realism ideal|lab]
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ from pathlib import Path
 from typing import Any
 
 
-def _bench(backend: str, trials: int, workers: int) -> dict[str, float]:
+def _bench(backend: str, trials: int, workers: int, realism: str | None) -> dict[str, float]:
     from cutctl.optimise.sweep import _execute, make_tasks
     from cutctl.optimise.trial import TrialSettings, run_trial
+
+    settings = TrialSettings() if realism is None else TrialSettings(realism=realism)
 
     rhos = [1.0 + 9.0 * k / max(trials - 1, 1) for k in range(trials)]
     tasks = make_tasks(rhos, 1)
@@ -39,7 +44,7 @@ def _bench(backend: str, trials: int, workers: int) -> dict[str, float]:
     done: list[float] = []
     walls: list[float] = []
     failed = 0
-    for _, result in _execute(tasks, TrialSettings(), run_trial, backend, workers, "local"):
+    for _, result in _execute(tasks, settings, run_trial, backend, workers, "local"):
         done.append(time.perf_counter() - start)
         walls.append(float(result.wall_s))
         failed += not result.ok
@@ -57,6 +62,8 @@ def main() -> int:
     parser.add_argument("--trials", type=int, default=12)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--backends", default="pool,ray")
+    parser.add_argument("--realism", default=None,
+                        help="TrialSettings.realism (default: the default trial's)")
     args = parser.parse_args()
     root = args.root.resolve()
     sys.path.insert(0, str(root))
@@ -64,14 +71,15 @@ def main() -> int:
     import cutctl
 
     one, five, _ = os.getloadavg()
-    print(f"cutctl from {Path(cutctl.__file__).parent}; {args.trials} default trials on "
+    print(f"cutctl from {Path(cutctl.__file__).parent}; {args.trials} trials "
+          f"(realism {args.realism or 'default'}) on "
           f"{args.workers} workers; load average {one:.2f} (5 min {five:.2f}) on "
           f"{os.cpu_count()} CPUs")
     print(f"  {'backend':<6} {'wall s':>7} {'trials/s overall':>17} {'trials/s steady':>16} "
           f"{'trial s (median)':>17} {'failed':>6}")
     rows: dict[str, dict[str, Any]] = {}
     for backend in [b for b in args.backends.split(",") if b]:
-        row = _bench(backend, args.trials, args.workers)
+        row = _bench(backend, args.trials, args.workers, args.realism)
         rows[backend] = row
         print(f"  {backend:<6} {row['total_s']:>7.1f} {row['overall']:>17.2f} "
               f"{row['steady']:>16.2f} {row['trial_s']:>17.2f} {row['failed']:>6}")
