@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -55,7 +57,9 @@ def test_random_states_give_finite_force_and_zero_outside(
     rotation = Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()
     p = np.asarray(position)
     state = BladeState(time, p, rotation, np.asarray(velocity), np.asarray(angular))
-    for model in (make_cutting(config), cut_model):
+    # A copy of the cut model per example: wrench() advances the material's state, and an
+    # example must see the same state when hypothesis replays it.
+    for model in (make_cutting(config), copy.deepcopy(cut_model)):
         w = model.wrench(state, dt)
         assert np.isfinite(w.force).all() and np.isfinite(w.torque).all()
         assert np.linalg.norm(w.force) < 200.0  # bounded: R L_max ~ 20 N plus the walls
