@@ -392,7 +392,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
                                    limits=panda.limits, derivatives=("velocity",))
     torque_check = check_torques(t, record.tau, record.tau_initial, limits=panda.limits,
                                  rate_of=record.extra.get("tau_desired"),
-                                 rate_binds=record.report.get("torque_rate_binds", True))
+                                 rate_binds=record.report.get("torque_rate_binds", True),
+                                 rate_dt=record.extra.get("robot_dt"))
     limits = reference_check.merge(torque_check).merge(sim_check)
     report["limits"] = limits.to_json()
     report["limits"]["simulated"] = sim_check.to_json()

@@ -372,6 +372,9 @@ class FciExecutor:
         torque_mode = self.settings.control == "torque"
         if torque_mode:  # the FCI's torque-rate condition binds tau_J_d, cutctl's command
             extra["tau_desired"] = session.tau_desired[excision].copy()
+            # The robot's period before each sample: a lost cycle makes one command step
+            # span 2 ms of robot time, and the rate is per robot time.
+            extra["robot_dt"] = session.robot_dt[excision].copy()
         # (position mode: the robot's own controller makes the torques; their rate is
         # reported from the measured tau_J, not held against cutctl's command.)
         return ExecutionRecord(

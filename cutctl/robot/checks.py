@@ -149,7 +149,8 @@ def check_joint_motion(t: FloatArray, q: FloatArray, qd: FloatArray | None = Non
 def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None = None,
                   limits: JointLimits = PANDA_JOINT_LIMITS,
                   tolerance: float = 1e-9,
-                  rate_of: FloatArray | None = None, rate_binds: bool = True) -> LimitCheck:
+                  rate_of: FloatArray | None = None, rate_binds: bool = True,
+                  rate_dt: FloatArray | None = None) -> LimitCheck:
     """Check commanded torques [N m] and their rate [N m/s] against the limits.
 
     Args:
@@ -160,6 +161,10 @@ def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None
             the desired torque tau_J_d, the FCI's condition, while ``tau`` is measured).
         rate_binds: False: the rate is reported (``max_ratio``) but is no violation (a
             Franka in position mode: its own controller makes the torques).
+        rate_dt: (M,) the time [s] over which each sample's torque step was made, if not
+            the nominal period (a Franka: the robot's own period between two commands,
+            2 ms where a control cycle was lost; zero or missing entries fall back to
+            the nominal period).
     """
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     check = LimitCheck()
@@ -168,7 +173,11 @@ def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None
     if rate_of is not None:
         tau, tau_initial = rate_of, rate_of[0]
     previous = np.vstack([tau[:1] if tau_initial is None else tau_initial[None, :], tau[:-1]])
-    rate = (tau - previous) / dt
+    step_dt = np.full(len(tau), dt)
+    if rate_dt is not None:
+        measured = np.asarray(rate_dt, dtype=np.float64)
+        step_dt = np.where(measured > 0.0, measured, dt)
+    rate = (tau - previous) / step_dt[:, None]
     lim_rate = np.broadcast_to(limits.tau_rate_max, tau.shape)
     rate_check = check if rate_binds else LimitCheck()
     _check_ratio("torque_rate", t, np.abs(rate) / lim_rate, rate, lim_rate, "tau", tolerance,

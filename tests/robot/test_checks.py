@@ -75,3 +75,19 @@ def test_torque_rate_uses_initial_torque() -> None:
     assert {v.signal for v in check.violations} == {"torque_rate"}
     assert abs(check.max_ratio["torque_rate"] - 2.0) < 1e-9
     assert check_torques(t, tau, tau_initial=np.zeros(7)).ok
+
+
+def test_torque_rate_is_per_robot_period_where_one_is_given() -> None:
+    # A Franka that lost a control cycle applies two command steps in 2 ms of its own
+    # time: 1.8 N m in 2 ms is 900 N m/s (within the limit), not 1800 N m/s.
+    t = np.arange(6) * DT
+    tau = np.zeros((6, 7))
+    tau[3:, 1] = 1.8
+    assert not check_torques(t, tau, tau_initial=np.zeros(7)).ok
+    robot_dt = np.full(6, DT)
+    robot_dt[3] = 2 * DT
+    check = check_torques(t, tau, tau_initial=np.zeros(7), rate_dt=robot_dt)
+    assert check.ok
+    assert abs(check.max_ratio["torque_rate"] - 0.9) < 1e-9
+    robot_dt[3] = 0.0  # no period reported (the session's first read): the nominal period
+    assert not check_torques(t, tau, tau_initial=np.zeros(7), rate_dt=robot_dt).ok
