@@ -13,8 +13,8 @@ from cutctl.ik.base import (
     IKBackend,
     IKSettings,
     PoseTarget,
-    make_backend,
 )
+from cutctl.ik.factory import make_backend
 from cutctl.ik.track import IKTrackingResult, blade_poses, solve_static_ik, track_pose_trajectory
 
 __all__ = [

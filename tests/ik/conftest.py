@@ -7,7 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from cutctl.ik.base import IKSettings, make_backend
+from cutctl.ik.base import IKSettings
+from cutctl.ik.factory import make_backend
 from cutctl.ik.synthetic import PoseSamples, excision_arc
 from cutctl.ik.track import IKTrackingResult, solve_static_ik, track_pose_trajectory
 from cutctl.robot.panda import PandaModel, load_panda_model

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from pinocchio import exp3
 
-from cutctl.ik.base import IKSettings, PoseTarget, make_backend
+from cutctl.ik.base import IKSettings, PoseTarget
+from cutctl.ik.factory import make_backend
 from cutctl.ik.track import solve_static_ik
 from cutctl.robot.panda import PandaModel
 from cutctl.robot.scene import Scene, blade_pose_world

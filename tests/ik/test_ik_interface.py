@@ -8,7 +8,8 @@ import pinocchio as pin
 import pytest
 
 from cutctl.errors import InputError
-from cutctl.ik.base import IKBackend, IKSettings, PoseTarget, make_backend
+from cutctl.ik.base import IKBackend, IKSettings, PoseTarget
+from cutctl.ik.factory import make_backend
 from cutctl.ik.synthetic import PoseSamples, excision_arc
 from cutctl.ik.track import track_pose_trajectory
 from cutctl.robot.panda import PandaModel

@@ -8,7 +8,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cutctl.ik.base import IKBackend, IKSettings, PoseTarget, make_backend
+from cutctl.ik.base import IKBackend, IKSettings, PoseTarget
+from cutctl.ik.factory import make_backend
 from cutctl.ik.track import track_pose_trajectory
 from cutctl.robot.panda import PandaModel
 from cutctl.robot.scene import Scene
