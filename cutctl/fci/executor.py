@@ -108,7 +108,8 @@ class _Session:
     q: np.ndarray
     qd: np.ndarray
     tau: np.ndarray
-    tau_desired: np.ndarray
+    tau_desired: np.ndarray  # tau_J_d read back from the robot [N m]
+    tau_command: np.ndarray  # the torque cutctl sent at each tick (torque mode) [N m]
     wrench: np.ndarray
     success_rate: np.ndarray
     robot_dt: np.ndarray
@@ -118,7 +119,7 @@ class _Session:
     @classmethod
     def allocate(cls, m: int) -> _Session:
         return cls(np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)),
-                   np.zeros((m, 6)),
+                   np.zeros((m, 7)), np.zeros((m, 6)),
                    np.zeros(m), np.zeros(m),
                    {part: np.zeros(m, dtype=np.int64) for part in TICK_PARTS})
 
@@ -311,7 +312,7 @@ class FciExecutor:
         last = len(q_cmd) - 1
         control = robot.start_torque_control()
         log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
-        log_tau_d = session.tau_desired
+        log_tau_d, log_command = session.tau_desired, session.tau_command
         log_rate, log_dt = session.success_rate, session.robot_dt
         part_control, part_model, part_write, part_wait = (session.part_ns[p]
                                                            for p in TICK_PARTS)
@@ -337,6 +338,7 @@ class FciExecutor:
             tm1 = clock()
             tau = law.compute(mass_matrix, coriolis, log_q[k], log_qd[k], q_cmd[k], qd_cmd[k],
                               qdd_cmd[k])
+            log_command[k] = tau
             command = torques(tau.tolist())
             if k == last:
                 command.motion_finished = True
@@ -370,10 +372,13 @@ class FciExecutor:
         before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
         extra = {"command_success_rate": session.success_rate[excision].copy()}
         torque_mode = self.settings.control == "torque"
-        if torque_mode:  # the FCI's torque-rate condition binds tau_J_d, cutctl's command
-            extra["tau_desired"] = session.tau_desired[excision].copy()
-            # The robot's period before each sample: a lost cycle makes one command step
-            # span 2 ms of robot time, and the rate is per robot time.
+        if torque_mode:
+            # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
+            # by the law), each step over the robot's own period before it (a lost cycle:
+            # 2 ms). tau_J_d as read back is kept too: sampled at the reads, it can hold
+            # two command steps in one reported period under load.
+            extra["tau_desired"] = session.tau_command[excision].copy()
+            extra["tau_J_d"] = session.tau_desired[excision].copy()
             extra["robot_dt"] = session.robot_dt[excision].copy()
         # (position mode: the robot's own controller makes the torques; their rate is
         # reported from the measured tau_J, not held against cutctl's command.)
