@@ -1,7 +1,9 @@
-"""``cutctl check TRAJ [--scene FILE]``: a dry run, everything ``execute`` does before motion.
+"""``cutctl check TRAJ [--scene FILE] [--robot-model panda|fr3]``: a dry run before motion.
 
-The plan (ruckig timing and the depth checks), the differential IK, the IK tolerance,
-the reach margins and the Franka limits of the joint reference, exactly as
+Everything ``execute`` does before motion: the plan (ruckig timing and the depth
+checks), the differential IK, the IK tolerance, the reach margins and the Franka
+limits (the Panda's, or the FR3's with ``--robot-model fr3``) of the joint reference,
+exactly as
 :func:`cutctl.execute.pipeline.execute_trajectory` makes them (it runs it with
 ``dry_run=True``), without simulating or moving anything. It writes report.json with
 the sections ``execute`` writes up to that point (``plan``, ``ik``, ``limits``,
@@ -40,12 +42,12 @@ def load_scene_file(path: Path | str | None) -> tuple[PandaModel, Scene]:
         ConfigError: the file is missing or malformed (naming file and key), or the
             phantom goes through the robot's base or lies out of its reach.
     """
-    from cutctl.robot.panda import load_panda_model
+    from cutctl.robot.reach import load_panda_in_scene
     from cutctl.robot.scene import build_scene
 
     if path is not None and not Path(path).is_file():
         raise InputError(f"--scene {path}: no such file")
-    panda = load_panda_model(path)
+    panda = load_panda_in_scene(path)
     return panda, build_scene(config=panda.scene)
 
 
@@ -92,6 +94,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     add_scene_argument(parser)
     parser.add_argument("--ik", choices=("pinocchio", "mink"), default="pinocchio",
                         help="differential IK backend (default: pinocchio)")
+    parser.add_argument("--robot-model", choices=("panda", "fr3"), default="panda",
+                        help="whose joint limits the checks use (default: panda; the FR3's "
+                             "velocity limits depend on the joint position), as execute "
+                             "--robot-model: check with the arm you will run on")
     parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
                         help="task limit on the blade speed during the cut [m/s]")
     parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
@@ -127,7 +133,8 @@ def run_check(args: argparse.Namespace) -> int:
     if args.cut_speed is not None:
         limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
     options = ExecuteOptions(ik_backend=args.ik, task_limits=limits,
-                             ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3)
+                             ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
+                             robot_model=args.robot_model)
     result = execute_trajectory(trajectory, options, panda=panda, scene=scene, dry_run=True)
     result.report["trajectory"]["path"] = str(args.trajectory)
     result.report["check"] = {"dry_run": True, "simulated": False}

@@ -260,3 +260,15 @@ def test_ctrl_c_mid_run_stops_the_motion_and_keeps_the_log(
         assert robot.read_once().robot_mode == pylibfranka.RobotMode.Idle
     finally:
         del robot
+
+
+def test_check_uses_the_chosen_robot_models_limits(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """``cutctl check --robot-model fr3`` refuses what the robot would refuse (no robot)."""
+    monkeypatch.setattr(pipeline, "track_pose_trajectory", _bumped_ik(0.1368))
+    trajectory = short_trajectory(tmp_path / "short.npz")
+    args = ["check", str(trajectory), "--quiet", "--no-plots"]
+    assert main([*args, "--out", str(tmp_path / "panda")]) == 0
+    assert main([*args, "--out", str(tmp_path / "fr3"), "--robot-model", "fr3"]) == 3
+    report = json.loads((tmp_path / "fr3" / "report.json").read_text())
+    assert report["robot_model"] == "fr3" and "joint 7 acceleration" in report["error"]
