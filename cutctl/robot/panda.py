@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from pathlib import Path
 
 import pinocchio as pin
 
@@ -78,22 +77,12 @@ def _hand_to_joint7(model: pin.Model) -> tuple[int, pin.SE3, int]:
     return hand.parentJoint, hand.placement, hand_id
 
 
-def load_panda_model(scene_file: str | Path | None = None) -> PandaModel:
-    """The Pinocchio model (shared and cached: treat it as read-only), placed by a scene.
+def load_panda_model() -> PandaModel:
+    """The Pinocchio model placed by ``robots/scene.toml`` (shared and cached: read-only).
 
-    Args:
-        scene_file: Scene TOML (``robots/scene.toml`` format) to place the phantom by;
-            None: ``robots/scene.toml``. The placement is checked (base, reach) and a
-            home is solved when the file gives none (:mod:`cutctl.robot.reach`).
-
-    Raises:
-        ConfigError: the scene file is malformed or its placement impossible.
+    Another placement: :func:`cutctl.robot.reach.load_panda_in_scene` (it checks the
+    placement and solves a home), or :meth:`PandaModel.with_scene`.
     """
-    if scene_file is not None:
-        from cutctl.robot.reach import resolve_scene_config
-
-        base = _default_panda_model()
-        return base.with_scene(resolve_scene_config(base, load_scene_config(scene_file)))
     return _default_panda_model()
 
 

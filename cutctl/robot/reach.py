@@ -38,18 +38,20 @@ least-squares solver with a posture task in the null space and the joint limits)
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from cutctl.errors import ConfigError
+from cutctl.robot.config import load_scene_config
 from cutctl.robot.limits import PANDA_JOINT_LIMITS, JointLimits
+from cutctl.robot.panda import PandaModel, load_panda_model
 from cutctl.spatial import FloatArray, euler_to_matrix
 
 if TYPE_CHECKING:
     from cutctl.robot.config import SceneConfig
-    from cutctl.robot.panda import PandaModel
 
 ROTATION_LENGTH = 0.1  # [m] weight of the Jacobian's rotation rows
 JOINT_LIMIT_WITHIN_RAD = 0.12  # [rad] a joint closer than this to a limit blocks the task
@@ -579,6 +581,23 @@ def check_placement(panda: PandaModel, config: SceneConfig) -> None:
             f"config {source}: key 'phantom.position' puts the phantom {distance:.3f} m from "
             f"the shoulder, beyond the Panda's reach with this scalpel "
             f"({geometry.max_reach:.3f} m)")
+
+
+def load_panda_in_scene(scene_file: str | Path | None = None) -> PandaModel:
+    """The Pinocchio model placed by a scene file (``robots/scene.toml`` format).
+
+    Args:
+        scene_file: Scene TOML; None: ``robots/scene.toml`` (the cached default model).
+            The placement is checked (base, reach) and a home is solved when the file
+            gives none.
+
+    Raises:
+        ConfigError: the scene file is malformed or its placement impossible.
+    """
+    base = load_panda_model()
+    if scene_file is None:
+        return base
+    return base.with_scene(resolve_scene_config(base, load_scene_config(scene_file)))
 
 
 def resolve_scene_config(panda: PandaModel, config: SceneConfig) -> SceneConfig:

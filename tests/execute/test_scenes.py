@@ -17,7 +17,7 @@ from cutctl.cli import main
 from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
 from cutctl.robot.config import load_scene_config
 from cutctl.robot.limits import PANDA_JOINT_LIMITS as LIMITS
-from cutctl.robot.panda import load_panda_model
+from cutctl.robot.reach import load_panda_in_scene
 from cutctl.robot.scene import build_scene
 from cutctl.skill.nominal import nominal_excision
 from cutctl.trajectory import Trajectory, save_trajectory
@@ -144,7 +144,7 @@ def test_yawed_scene_cuts_the_same_excision_in_the_phantom_frame(tmp_path: Path)
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(EXAMPLE)
-    panda = load_panda_model(_scene_file(tmp_path / "yaw.toml", "[0.5, 0.05, 0.25]", 25.0))
+    panda = load_panda_in_scene(_scene_file(tmp_path / "yaw.toml", "[0.5, 0.05, 0.25]", 25.0))
     options = ExecuteOptions()
     turned = execute_trajectory(trajectory, options, panda=panda,
                                 scene=build_scene(config=panda.scene))

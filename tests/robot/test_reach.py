@@ -18,6 +18,7 @@ from cutctl.robot.reach import (
     diagnose_unreachable,
     elbow_geometry,
     joint_limit_margins,
+    load_panda_in_scene,
     manipulability,
     solve_home,
     static_ik,
@@ -181,7 +182,7 @@ def test_yawed_scene_maps_phantom_and_world_both_ways(tmp_path: Path) -> None:
     np.testing.assert_allclose(config.rotate_world_to_phantom(
         config.rotate_phantom_to_world(rotation)), rotation, atol=1e-12)
     # A solved home puts the blade above apex A in the turned phantom frame.
-    panda = load_panda_model(tmp_path / "s.toml")
+    panda = load_panda_in_scene(tmp_path / "s.toml")
     position, rotation_ph = panda.blade_pose_phantom(panda.q_home)
     np.testing.assert_allclose(position, [-0.0225, 0.0, 0.08], atol=1e-4)
     np.testing.assert_allclose(rotation_ph, euler_to_matrix(0.0, np.radians(-40.0), 0.0),
@@ -227,9 +228,9 @@ def test_phantom_through_the_base_is_refused(panda: PandaModel, tmp_path: Path) 
     with pytest.raises(ConfigError, match="base"):
         check_placement(panda, config)
     with pytest.raises(ConfigError, match=r"s\.toml.*phantom\.position.*base"):
-        load_panda_model(tmp_path / "s.toml")
+        load_panda_in_scene(tmp_path / "s.toml")
 
 
 def test_phantom_out_of_reach_is_refused(panda: PandaModel, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="reach"):
-        load_panda_model(_write_scene(tmp_path / "s.toml", position="[1.3, 0.0, 0.25]"))
+        load_panda_in_scene(_write_scene(tmp_path / "s.toml", position="[1.3, 0.0, 0.25]"))
