@@ -69,3 +69,31 @@ def energy_defect(result: DriveResult, stored: np.ndarray) -> np.ndarray:
     """Per tick P·dt + S_k - S_k-1 [J]: <= 0 for a passive model with storage S."""
     dt = float(result.motion.t[1] - result.motion.t[0])
     return result.power * dt + np.diff(stored, prepend=0.0)
+
+
+def random_smooth_motion(seed: int, dt: float = 0.001, n: int = 600) -> BladeMotion:
+    """A random smooth blade motion that enters, cuts, saws, twists and leaves the phantom.
+
+    Three sines per position axis (10, 4, 3 mm scales, 0.2-4 Hz), one per rotation-vector
+    axis (0.1, 0.5, 0.3 rad, 0.2-3 Hz), around a random depth (-4..1 mm), a random x
+    offset (+-55 mm) and a pitch near the nominal -40 deg; ``n`` samples at ``dt`` [s].
+    """
+    from scipy.spatial.transform import Rotation
+
+    from cutctl.sim.tissue.drive import motion_from_poses
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n, dtype=np.float64) * dt
+    position = np.zeros((n, 3))
+    rotvec = np.zeros((n, 3))
+    for axis, scale in enumerate((0.01, 0.004, 0.003)):
+        for _ in range(3):
+            amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 4.0), rng.uniform(0, 6.3)
+            position[:, axis] += amp * np.sin(2 * np.pi * freq * t + phase)
+    position[:, 2] += rng.uniform(-0.004, 0.001)
+    position[:, 0] += rng.uniform(-0.055, 0.055)
+    for axis, scale in enumerate((0.1, 0.5, 0.3)):
+        amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 3.0), rng.uniform(0, 6.3)
+        rotvec[:, axis] = amp * np.sin(2 * np.pi * freq * t + phase)
+    rotvec[:, 1] += rng.uniform(-1.0, 0.2)  # around the nominal -40 deg pitch
+    return motion_from_poses(t, position, Rotation.from_rotvec(rotvec).as_matrix())

@@ -13,8 +13,13 @@ from scipy.spatial.transform import Rotation
 from cutctl.sim.tissue.base import BladeState
 from cutctl.sim.tissue.config import TissueConfig
 from cutctl.sim.tissue.cutting import CuttingModel
-from cutctl.sim.tissue.drive import Sawing, drive, excision, motion_from_poses, straight_cut
-from tests.tissue.helpers import drive_with_storage, energy_defect, make_cutting
+from cutctl.sim.tissue.drive import Sawing, drive, excision, straight_cut
+from tests.tissue.helpers import (
+    drive_with_storage,
+    energy_defect,
+    make_cutting,
+    random_smooth_motion,
+)
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 
@@ -76,23 +81,8 @@ def test_random_motions_never_gain_energy(config: TissueConfig, seed: int) -> No
     # Random smooth motions that enter, cut, saw, twist and leave, from the virgin
     # phantom: the cumulative work of the tissue on the blade is never positive
     # (the Maxwell spring and the kerf walls store at most what they received).
-    rng = np.random.default_rng(seed)
-    dt, n = 0.001, 600
-    t = np.arange(n, dtype=np.float64) * dt
-    position = np.zeros((n, 3))
-    rotvec = np.zeros((n, 3))
-    for axis, scale in enumerate((0.01, 0.004, 0.003)):
-        for _ in range(3):
-            amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 4.0), rng.uniform(0, 6.3)
-            position[:, axis] += amp * np.sin(2 * np.pi * freq * t + phase)
-    position[:, 2] += rng.uniform(-0.004, 0.001)
-    position[:, 0] += rng.uniform(-0.055, 0.055)
-    for axis, scale in enumerate((0.1, 0.5, 0.3)):
-        amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 3.0), rng.uniform(0, 6.3)
-        rotvec[:, axis] = amp * np.sin(2 * np.pi * freq * t + phase)
-    rotvec[:, 1] += rng.uniform(-1.0, 0.2)  # around the nominal -40 deg pitch
-    rotation = Rotation.from_rotvec(rotvec).as_matrix()
-    motion = motion_from_poses(t, position, rotation)
+    dt = 0.001
+    motion = random_smooth_motion(seed, dt)
     result, stored = drive_with_storage(make_cutting(config), motion)
     work = np.cumsum(result.power) * dt
     assert np.isfinite(work).all()

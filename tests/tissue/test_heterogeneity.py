@@ -11,13 +11,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import curve_fit
-from scipy.spatial.transform import Rotation
 
 from cutctl.sim.tissue.config import TissueConfig, build_tissue_model
 from cutctl.sim.tissue.cutting import CuttingModel
-from cutctl.sim.tissue.drive import Sawing, drive, excision, motion_from_poses
+from cutctl.sim.tissue.drive import Sawing, drive, excision
 from cutctl.sim.tissue.heterogeneity import HeterogeneityParameters, ToughnessField
-from tests.tissue.helpers import drive_with_storage, energy_defect, steady_motion
+from tests.tissue.helpers import (
+    drive_with_storage,
+    energy_defect,
+    random_smooth_motion,
+    steady_motion,
+)
 
 # Today's (pre-heterogeneity) model on the nominal excision with 3 Hz sawing, 1 kHz:
 # SHA-256 of the force then torque arrays, computed with the model as committed before
@@ -159,22 +163,8 @@ def test_lab_phantom_never_gains_energy(config: TissueConfig, seed: int) -> None
     # Random smooth motions from the virgin lab phantom (a strongly heterogeneous field
     # and stick-slip): the tissue's work on the blade is paid from its stored energy at
     # every tick, so the cumulative work is never positive.
-    rng = np.random.default_rng(seed)
-    dt, n = 0.001, 600
-    t = np.arange(n, dtype=np.float64) * dt
-    position = np.zeros((n, 3))
-    rotvec = np.zeros((n, 3))
-    for axis, scale in enumerate((0.01, 0.004, 0.003)):
-        for _ in range(3):
-            amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 4.0), rng.uniform(0, 6.3)
-            position[:, axis] += amp * np.sin(2 * np.pi * freq * t + phase)
-    position[:, 2] += rng.uniform(-0.004, 0.001)
-    position[:, 0] += rng.uniform(-0.055, 0.055)
-    for axis, scale in enumerate((0.1, 0.5, 0.3)):
-        amp, freq, phase = rng.normal() * scale, rng.uniform(0.2, 3.0), rng.uniform(0, 6.3)
-        rotvec[:, axis] = amp * np.sin(2 * np.pi * freq * t + phase)
-    rotvec[:, 1] += rng.uniform(-1.0, 0.2)
-    motion = motion_from_poses(t, position, Rotation.from_rotvec(rotvec).as_matrix())
+    dt = 0.001
+    motion = random_smooth_motion(seed, dt)
     model = lab_model(config, seed % 1000, toughness_cv=0.8, stick_slip_amplitude=0.6,
                       stick_slip_length=0.0005)
     result, stored = drive_with_storage(model, motion)
