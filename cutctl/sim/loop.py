@@ -363,13 +363,6 @@ def _compensation_matrix(model: mujoco.MjModel, mount: int, body: int) -> FloatA
     return np.vstack([np.eye(3), skew])
 
 
-def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a x b for 3-vectors (numpy's ``cross`` costs ~15 us a call; this ~1 us)."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
-
-
 def _progress_bar(total: int, enabled: bool):  # type: ignore[no-untyped-def]
     if not enabled:
         return None

@@ -9,7 +9,7 @@ from cutctl.robot.execution import JointReference
 from cutctl.robot.panda import load_panda_model
 from cutctl.robot.scene import build_scene
 from cutctl.sim.controller import ImpedanceGains
-from cutctl.sim.loop import cross3, simulate
+from cutctl.sim.loop import simulate
 from cutctl.sim.tissue.base import BladeState, TissueWrench
 from cutctl.spatial import quaternion_to_matrix
 
@@ -79,15 +79,8 @@ def test_sensor_reads_the_applied_wrench_in_blade_frame(scene) -> None:  # type:
     # Torque about the mount: the tip torque plus (tip - mount) x F, in blade axes.
     # The tool axis (mount -> tip) is -z of the blade frame.
     lever = np.array([0.0, 0.0, -scene.scalpel.tool_length])
-    expected_torque = rotation.T @ torque + cross3(lever, expected_force)
+    expected_torque = rotation.T @ torque + np.cross(lever, expected_force)
     np.testing.assert_allclose(record.torque[k], expected_torque, atol=0.005)
     assert record.in_tissue[k] and not record.in_tissue[0]
     # Before the load the arm holds still at home.
     assert np.abs(record.q[:500] - q_home).max() < 1e-6
-
-
-def test_cross3_matches_numpy() -> None:
-    rng = np.random.default_rng(0)
-    for _ in range(100):
-        a, b = rng.normal(size=3), rng.normal(size=3)
-        np.testing.assert_allclose(cross3(a, b), np.cross(a, b), atol=1e-14)
