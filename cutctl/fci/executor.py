@@ -108,7 +108,7 @@ class _Session:
     q: np.ndarray
     qd: np.ndarray
     tau: np.ndarray
-    tau_desired: np.ndarray  # tau_J_d read back from the robot [N m]
+    tau_desired: np.ndarray  # tau_J_d read back from the robot (torque mode) [N m]
     tau_command: np.ndarray  # the torque cutctl sent at each tick (torque mode) [N m]
     wrench: np.ndarray
     success_rate: np.ndarray
@@ -276,8 +276,9 @@ class FciExecutor:
         commands = q_cmd.tolist()
         last = len(commands) - 1
         control = robot.start_joint_position_control(franka.ControllerMode.JointImpedance)
+        # No tau_J_d here: in position mode the robot's controller makes the torques and
+        # nothing reads it back (session.tau_desired stays zero).
         log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
-        log_tau_d = session.tau_desired
         log_rate, log_dt = session.success_rate, session.robot_dt
         part_control, _, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
         joint_positions = franka.JointPositions
@@ -289,7 +290,6 @@ class FciExecutor:
             log_q[k] = state.q
             log_qd[k] = state.dq
             log_tau[k] = state.tau_J
-            log_tau_d[k] = state.tau_J_d
             log_wrench[k] = state.O_F_ext_hat_K
             log_rate[k] = state.control_command_success_rate
             log_dt[k] = period.to_sec()
