@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from cutctl.render.replay import in_tissue_runs
+from cutctl.skill.sections import true_runs
 from cutctl.spatial import FloatArray
 
 KERF_SPACING_M = 0.0008  # [m] thinning of the kerf polyline
@@ -61,7 +61,7 @@ def kerf_path(position: FloatArray, in_tissue: NDArray[np.bool_],
     """Build the kerf from blade tip positions (M, 3) [m, phantom frame] and the in-tissue flags."""
     surface = np.column_stack([position[:, 0], position[:, 1], np.zeros(len(position))])
     points, samples = [], []
-    for start, stop in in_tissue_runs(in_tissue):
+    for start, stop in true_runs(in_tissue):
         keep = [start]
         for i in range(start + 1, stop):
             if np.linalg.norm(surface[i, :2] - surface[keep[-1], :2]) >= spacing:

@@ -25,8 +25,9 @@ from cutctl.errors import RenderError
 from cutctl.files import atomic_path
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
-from cutctl.render.replay import CUT_PHASE, Replay, in_tissue_runs, replay_from_log
+from cutctl.render.replay import CUT_PHASE, Replay, replay_from_log
 from cutctl.robot.scene import Scene, build_scene
+from cutctl.skill.sections import true_runs
 
 KEYFRAMES_FILE = "keyframes.png"
 TILE_SIZE = (480, 360)  # [px] width, height of one tile
@@ -35,7 +36,7 @@ MIN_CUT_SAMPLES = 50  # in-tissue runs shorter than this (50 ms at 1 kHz) are no
 
 def keyframe_samples(replay: Replay) -> list[tuple[str, int]]:
     """The five (label, log index) moments of the strip (see the module docstring)."""
-    runs = [r for r in in_tissue_runs(replay.in_tissue) if r[1] - r[0] >= MIN_CUT_SAMPLES]
+    runs = [r for r in true_runs(replay.in_tissue) if len(r) >= MIN_CUT_SAMPLES]
     if len(runs) >= 2:
         (a0, a1), (b0, b1) = runs[0], runs[-1]
         return [("entry", a0), ("mid-arc 1", (a0 + a1 - 1) // 2),

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from cutctl.errors import InputError
 from cutctl.files import load_npz
 from cutctl.robot.config import SceneConfig, load_scene_config
+from cutctl.skill.sections import true_runs
 from cutctl.spatial import FloatArray
 
 # Phase codes of the log's ``phase`` key (cutctl.motion.timed: DWELL..RETRACT); the
@@ -96,20 +97,13 @@ class Replay:
         label = PHASE_LABELS.get(code, str(code))
         if code != CUT_PHASE:
             return label
-        runs = in_tissue_runs(self.in_tissue)
+        runs = true_runs(self.in_tissue)
         for number, (start, stop) in enumerate(runs, start=1):
             if start <= index < stop:
                 return f"cut, arc {number}" if len(runs) > 1 else "cut"
         if runs and runs[0][0] < index < runs[-1][1]:
             return "cut, transfer"
         return label
-
-
-def in_tissue_runs(in_tissue: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """Contiguous runs of True as (start, stop) index pairs, stop exclusive."""
-    flags = np.concatenate([[False], np.asarray(in_tissue, dtype=bool), [False]])
-    edges = np.flatnonzero(np.diff(flags.astype(np.int8)))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def _array(log: Mapping[str, np.ndarray], key: str, shape_tail: tuple[int, ...], m: int,
