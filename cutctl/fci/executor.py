@@ -376,7 +376,10 @@ class FciExecutor:
             # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
             # by the law), each step over the robot's own period before it (a lost cycle:
             # 2 ms). tau_J_d as read back is kept too: sampled at the reads, it can hold
-            # two command steps in one reported period under load.
+            # two command steps in one reported period under load. The law caps each step
+            # at RATE_MARGIN * limit * 1 ms and the period is >= 1 ms, so this ratio is
+            # <= 0.95 by construction: the check guards the law's limiter (a changed margin
+            # or period, a bypass), not what the robot received (a lost command packet).
             extra["tau_desired"] = session.tau_command[excision].copy()
             extra["tau_J_d"] = session.tau_desired[excision].copy()
             extra["robot_dt"] = session.robot_dt[excision].copy()

@@ -157,8 +157,9 @@ def check_torques(t: FloatArray, tau: FloatArray, tau_initial: FloatArray | None
         t: (M,) sample times [s].
         tau: (M, 7) commanded joint torques.
         tau_initial: (7,) torque held before the first sample (for the first rate).
-        rate_of: (M, 7) the torques whose rate the limit binds, if not ``tau`` (a Franka:
-            the desired torque tau_J_d, the FCI's condition, while ``tau`` is measured).
+        rate_of: (M, 7) the torques whose rate the limit binds, if not ``tau`` (a Franka
+            in torque mode: the commands cutctl sent, while ``tau`` is measured); its
+            first row is then its own previous (the first step is not checked).
         rate_binds: False: the rate is reported (``max_ratio``) but is no violation (a
             Franka in position mode: its own controller makes the torques).
         rate_dt: (M,) the time [s] over which each sample's torque step was made, if not
