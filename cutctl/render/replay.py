@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -197,7 +197,7 @@ def scene_config_of(report: Mapping[str, Any]) -> SceneConfig | None:
     if isinstance(position, list) and len(position) == 3:
         changes["phantom_position"] = np.asarray(position, dtype=np.float64)
     yaw = section.get("phantom_yaw_deg")
-    if isinstance(yaw, int | float) and any(f.name == "phantom_yaw" for f in fields(config)):
+    if isinstance(yaw, int | float):
         changes["phantom_yaw"] = float(np.radians(yaw))
     return replace(config, **changes) if changes else config
 

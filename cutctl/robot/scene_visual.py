@@ -35,7 +35,7 @@ import numpy as np
 
 from cutctl.paths import panda_urdf_path
 from cutctl.robot.config import ScalpelConfig, SceneConfig
-from cutctl.spatial import FloatArray, matrix_to_quaternion
+from cutctl.spatial import FloatArray, euler_to_quaternion, matrix_to_quaternion
 
 CAMERA_NAMES = ("overview", "blade", "top")
 SKIN_MATERIAL = "skin"
@@ -140,7 +140,7 @@ def _add_panda_meshes(spec: mujoco.MjSpec) -> None:
     for body_name, yaw in _FINGER_BODIES.items():
         geom = spec.body(body_name).add_geom(
             type=mujoco.mjtGeom.mjGEOM_MESH, meshname="vis_finger", material="panda_dark",
-            quat=[np.cos(0.5 * yaw), 0.0, 0.0, np.sin(0.5 * yaw)])
+            quat=euler_to_quaternion(0.0, 0.0, yaw).tolist())
         _inert(geom)
 
 
@@ -187,32 +187,24 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
                       shininess=0.6)
 
 
-def _phantom_rotation(config: SceneConfig) -> FloatArray:
-    """(3, 3) phantom axes in the world (identity for a scene placed without a yaw)."""
-    rotation = getattr(config, "rotation", None)
-    return np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
-
-
 def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     world = spec.worldbody
     for name, material in (("phantom", SKIN_MATERIAL), ("table", "table")):
-        geom = spec.geom(name)
-        if geom is not None:
-            geom.material = material
-            geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour rules
+        geom = spec.geom(name)  # added by cutctl.robot.scene
+        geom.material = material
+        geom.rgba = [0.5, 0.5, 0.5, 1.0]  # MuJoCo's default: the material's colour rules
     table_top = config.table_height
     top = np.asarray(config.phantom_position, dtype=float)
-    rotation = _phantom_rotation(config)
+    yaw_quat = matrix_to_quaternion(config.rotation).tolist()
     # Table legs down to the floor (z = 0) under the corners of the scene's table slab.
     leg_height = max(table_top - 0.02, 0.01)
     for sx in (-1, 1):
         for sy in (-1, 1):
-            corner = top + rotation @ np.array([sx * 0.27, sy * 0.37, 0.0])
+            corner = config.transform_phantom_to_world(np.array([sx * 0.27, sy * 0.37, 0.0]))
             leg = world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX,
                                  size=[0.015, 0.015, 0.5 * leg_height],
                                  pos=[corner[0], corner[1], 0.5 * leg_height],
-                                 quat=matrix_to_quaternion(rotation).tolist(),
-                                 material="table")
+                                 quat=yaw_quat, material="table")
             _inert(leg)
     floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
                            size=[2.0, 2.0, 0.5], material="floor")  # coarse render grid
@@ -244,13 +236,13 @@ def _add_cameras(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     overview_pos = top + np.array([0.55, -0.85, 0.42])
     world.add_camera(name="overview", pos=overview_pos.tolist(), fovy=40.0,
                      quat=_look_at_quaternion(overview_pos, np.array([0.33, 0.0, 0.40])))
-    rotation = _phantom_rotation(config)
-    blade_pos = top + rotation @ np.array([0.055, -0.095, 0.07])
-    blade_target = top + rotation @ np.array([0.0, 0.004, 0.008])  # the ellipse, blade above
+    blade_pos = config.transform_phantom_to_world(np.array([0.055, -0.095, 0.07]))
+    # The ellipse, with the blade above it.
+    blade_target = config.transform_phantom_to_world(np.array([0.0, 0.004, 0.008]))
     world.add_camera(name="blade", pos=blade_pos.tolist(), fovy=36.0,
                      quat=_look_at_quaternion(blade_pos, blade_target))
     top_pos = top + np.array([0.0, 0.0, 0.9])  # high and narrow: the hand stays small
-    phantom_y = _phantom_rotation(config)[:, 1]  # image up = phantom y, phantom x to the right
+    phantom_y = config.rotation[:, 1]  # image up = phantom y, phantom x to the right
     world.add_camera(name="top", pos=top_pos.tolist(), fovy=10.0,
                      quat=_look_at_quaternion(top_pos, top, up=phantom_y))
 
