@@ -78,13 +78,17 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cutctl.errors import ConfigError, InputError
 from cutctl.optimise.journal import Journal, JournalRecord, make_header
 from cutctl.optimise.objectives import FEATURE_NAMES
+
+if TYPE_CHECKING:
+    from cutctl.optimise.sweep import Task
+    from cutctl.optimise.trial import TrialSettings
 
 LEVEL_FEATURES = ("Consistency", "Smoothness", "Energy")
 SPREAD_FEATURES = ("Amplitude", "Consistency", "Smoothness", "Energy")
@@ -374,20 +378,12 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
     Each batch's journal (``work/<name>.jsonl``) has the header ``cutctl sweep``
     would write for the same trials, so a rerun resumes it.
     """
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
     from cutctl.optimise.provenance import input_digests
-    from cutctl.optimise.sweep import (
-        _guarded_call,
-        _pool_context,
-        _record,
-        describe_trial_function,
-        make_tasks,
-    )
+    from cutctl.optimise.sweep import describe_trial_function, make_tasks, run_trials, trial_record
     from cutctl.optimise.trial import TrialSettings, run_trial
 
     journals: dict[str, Journal] = {}
-    pending: list[tuple[str, Any, TrialSettings]] = []
+    pending: list[tuple[str, Task, TrialSettings]] = []
     try:
         for batch in batches:
             trial = TrialSettings(realism=settings.realism, execute_options={
@@ -407,26 +403,13 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
         if pending:
             log(f"calibrate: {total} trials on {settings.workers} workers "
                 f"({', '.join(b.name for b in batches)})")
-        if settings.workers <= 1:
-            for name, task, trial in pending:
-                journals[name].append(_record(task, _guarded_call(run_trial, task.rho,
-                                                                  task.seed, trial)))
-        elif pending:
-            with ProcessPoolExecutor(max_workers=min(settings.workers, total),
-                                     mp_context=_pool_context()) as pool:
-                futures = {pool.submit(_guarded_call, run_trial, task.rho, task.seed, trial):
-                           (name, task) for name, task, trial in pending}
-                remaining = set(futures)
-                finished_count = 0
-                while remaining:
-                    finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                    for future in finished:
-                        name, task = futures[future]
-                        journals[name].append(_record(task, future.result()))
-                        finished_count += 1
-                        if finished_count % 10 == 0 or not remaining:
-                            log(f"  {finished_count}/{total} trials "
-                                f"[{time.perf_counter() - start:.0f} s]")
+        jobs = [(task, trial) for _, task, trial in pending]
+        for finished_count, (position, result) in enumerate(
+                run_trials(jobs, run_trial, settings.workers), start=1):
+            name, task, _ = pending[position]
+            journals[name].append(trial_record(task, result))
+            if settings.workers > 1 and (finished_count % 10 == 0 or finished_count == total):
+                log(f"  {finished_count}/{total} trials [{time.perf_counter() - start:.0f} s]")
         return {name: sorted(j.records, key=lambda r: r.index) for name, j in journals.items()}
     finally:
         for journal in journals.values():

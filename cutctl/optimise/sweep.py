@@ -174,7 +174,7 @@ def run_sweep(rhos: Sequence[float] | np.ndarray, seeds: int, journal_path: str 
             results = _execute(pending, trial_settings, trial_fn, backend, n_workers,
                                ray_address)
             for task, result in results:
-                journal.append(_record(task, result))
+                journal.append(trial_record(task, result))
                 bar.update(1)
                 if result.status == STATUS_FAILED:
                     bar.set_postfix_str(f"failed: rho={task.rho:.2f} seed={task.seed}",
@@ -194,7 +194,8 @@ def describe_trial_function(trial_fn: TrialFunction) -> str:
     return f"{module}.{name}"
 
 
-def _record(task: Task, result: TrialResult) -> JournalRecord:
+def trial_record(task: Task, result: TrialResult) -> JournalRecord:
+    """The journal record of one completed trial of the grid."""
     return JournalRecord(task.index, task.rho, task.seed, result.status, result.reason, None,
                          dict(result.raw), dict(result.z), float(result.wall_s))
 
@@ -211,11 +212,41 @@ def _execute(tasks: Sequence[Task], settings: TrialSettings, trial_fn: TrialFunc
              ) -> Iterator[tuple[Task, TrialResult]]:
     if not tasks:
         return iter(())
-    if backend == "serial" or (backend == "pool" and workers == 1):
-        return ((task, _guarded_call(trial_fn, task.rho, task.seed, settings)) for task in tasks)
-    if backend == "pool":
-        return _execute_pool(tasks, settings, trial_fn, workers)
-    return _execute_ray(tasks, settings, trial_fn, workers, ray_address)
+    if backend == "ray":
+        return _execute_ray(tasks, settings, trial_fn, workers, ray_address)
+    pool_workers = 1 if backend == "serial" else workers
+    return ((tasks[position], result) for position, result
+            in run_trials([(task, settings) for task in tasks], trial_fn, pool_workers))
+
+
+def run_trials(jobs: Sequence[tuple[Task, TrialSettings]], trial_fn: TrialFunction = run_trial,
+               workers: int = 1) -> Iterator[tuple[int, TrialResult]]:
+    """Run trials, each with its own settings, in this process or in a process pool.
+
+    The machinery of :func:`run_sweep` (serial and ``pool`` backends) for callers that
+    journal the results themselves, e.g. several sweeps of different settings sharing
+    one pool (``cutctl calibrate``). An unexpected exception in a trial is a failed
+    trial with its reason; an :class:`InputError` propagates and cancels what has not
+    started.
+
+    Args:
+        jobs: (task, settings) pairs.
+        trial_fn: Picklable trial function.
+        workers: 1: one after the other in this process; more: a process pool of at most
+            that many long-lived workers (``forkserver``, else ``spawn``), prepared by
+            :func:`cutctl.optimise.trial.prepare_worker` for every distinct settings
+            when ``trial_fn`` is the real chain.
+
+    Yields:
+        (position of the job in ``jobs``, its result), in completion order (jobs
+        finishing together: in ``jobs`` order).
+    """
+    if workers <= 1:
+        for position, (task, settings) in enumerate(jobs):
+            yield position, _guarded_call(trial_fn, task.rho, task.seed, settings)
+        return
+    if jobs:
+        yield from _execute_pool(jobs, trial_fn, workers)
 
 
 def _guarded_call(trial_fn: TrialFunction, rho: float, seed: int,
@@ -236,7 +267,7 @@ def _pool_context() -> Any:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def _prepare_worker(settings: TrialSettings) -> None:
+def _prepare_worker(distinct_settings: Sequence[TrialSettings]) -> None:
     """Pool initializer of the real chain: one BLAS thread per worker (the workers are the
     parallelism, as Ray's OMP_NUM_THREADS=1; idle OpenBLAS threads spinning beside the
     other worker's would only steal its core), then the models, scene and reference data,
@@ -248,28 +279,33 @@ def _prepare_worker(settings: TrialSettings) -> None:
         threadpool_limits(1)
     except ImportError:
         pass
-    try:
-        prepare_worker(settings)
-    except Exception:  # the first trial meets the same error and records it
-        pass
+    for settings in distinct_settings:
+        try:
+            prepare_worker(settings)
+        except Exception:  # the first trial meets the same error and records it
+            pass
 
 
-def _execute_pool(tasks: Sequence[Task], settings: TrialSettings, trial_fn: TrialFunction,
-                  workers: int) -> Iterator[tuple[Task, TrialResult]]:
+def _execute_pool(jobs: Sequence[tuple[Task, TrialSettings]], trial_fn: TrialFunction,
+                  workers: int) -> Iterator[tuple[int, TrialResult]]:
     # Workers are long-lived: each keeps its models, scene and reference data (module
     # caches) from trial to trial; the initializer fills them before the first trial.
+    distinct: list[TrialSettings] = []
+    for _, settings in jobs:
+        if settings not in distinct:
+            distinct.append(settings)
     warm = trial_fn is run_trial
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
                              mp_context=_pool_context(),
-                             initializer=partial(_prepare_worker, settings) if warm
+                             initializer=partial(_prepare_worker, tuple(distinct)) if warm
                              else None) as pool:
-        futures = {pool.submit(_guarded_call, trial_fn, t.rho, t.seed, settings): t
-                   for t in tasks}
+        futures = {pool.submit(_guarded_call, trial_fn, task.rho, task.seed, settings): position
+                   for position, (task, settings) in enumerate(jobs)}
         remaining = set(futures)
         try:
             while remaining:
                 finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                for future in sorted(finished, key=lambda f: futures[f].index):
+                for future in sorted(finished, key=lambda f: futures[f]):
                     yield futures[future], future.result()
         finally:
             for future in remaining:

@@ -23,6 +23,7 @@ from cutctl.optimise.sweep import (
     make_tasks,
     parse_rho_grid,
     run_sweep,
+    run_trials,
 )
 from cutctl.optimise.synthetic import SyntheticChain, synthetic_features
 from cutctl.optimise.trial import TrialResult, TrialSettings
@@ -56,6 +57,25 @@ def test_tasks_cover_the_grid() -> None:
         (0, 1.0, 0), (1, 1.0, 1), (2, 1.0, 2), (3, 2.0, 0), (4, 2.0, 1), (5, 2.0, 2)]
     with pytest.raises(InputError, match="seeds"):
         make_tasks([1.0], 0)
+
+
+def realism_as_reason(rho: float, seed: int, settings: TrialSettings) -> TrialResult:
+    """A trial that reports which settings it ran with (picklable: top level)."""
+    return TrialResult(rho, seed, "failed", settings.realism)
+
+
+def test_run_trials_runs_each_job_with_its_own_settings() -> None:
+    """Jobs of different settings in one pool (as calibrate's batches): every result is
+    its own job's, serial or pooled, and each job comes back exactly once."""
+    tasks = make_tasks([1.0, 2.0, 3.0], 2)
+    jobs = [(task, TrialSettings(realism="ideal" if task.index % 3 else "lab"))
+            for task in tasks]
+    for workers in (1, 2):
+        results = dict(run_trials(jobs, realism_as_reason, workers))
+        assert sorted(results) == list(range(len(jobs)))
+        for position, (task, settings) in enumerate(jobs):
+            assert (results[position].rho, results[position].seed) == (task.rho, task.seed)
+            assert results[position].reason == settings.realism
 
 
 def test_pool_equals_serial_and_failed_trials_go_on(tmp_path: Path) -> None:
