@@ -7,6 +7,7 @@ import contextlib
 import io
 import socket
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ import pylibfranka
 import pytest
 
 from cutctl.cli import main
-from cutctl.errors import ExecutionRefused, LimitViolation
+from cutctl.errors import ExecutionFault, ExecutionRefused, LimitViolation
 from cutctl.fci import connection
 from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
 from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
@@ -290,6 +291,7 @@ class _FakeRobot:
     def start_joint_position_control(self, mode: object) -> _FakeRobot:
         if self.ticks == 0:
             raise self.error
+        self.configured.append("start")
         return self
 
     def readOnce(self) -> tuple[_FakeState, _Period]:  # libfranka's name
@@ -307,8 +309,9 @@ class _Period:
         return 1e-3
 
 
-def _fake_run(monkeypatch: pytest.MonkeyPatch, error: BaseException, ticks: int
-              ) -> tuple[_FakeRobot, BaseException]:
+def _fake_run(monkeypatch: pytest.MonkeyPatch, error: BaseException, ticks: int,
+              confirm: Callable[[str], bool] | None = None
+              ) -> tuple[_FakeRobot, ExecutionRefused]:
     from dataclasses import replace
 
     from cutctl.fci import executor as fci_executor
@@ -322,7 +325,7 @@ def _fake_run(monkeypatch: pytest.MonkeyPatch, error: BaseException, ticks: int
     zeros = np.zeros((m, 7))
     reference = JointReference(np.arange(m) * 1e-3, np.tile(q, (m, 1)), zeros, zeros)
     run = fci_executor.FciExecutor("192.0.2.1", panda,
-                                   fci_executor.FciSettings(realtime=True))
+                                   fci_executor.FciSettings(realtime=True), confirm)
     with pytest.raises(ExecutionRefused) as raised:
         run.run(reference)
     return robot, raised.value
@@ -337,8 +340,6 @@ def test_realtime_refusal_at_the_session_start_names_the_flag(
 
 
 def test_reflex_mid_run_keeps_the_log_until_then(monkeypatch: pytest.MonkeyPatch) -> None:
-    from cutctl.errors import ExecutionFault
-
     robot, fault = _fake_run(monkeypatch, pylibfranka.ControlException(
         "libfranka: Move command aborted: motion aborted by reflex! [\"joint_reflex\"]"), 40)
     assert isinstance(fault, ExecutionFault)
@@ -346,3 +347,19 @@ def test_reflex_mid_run_keeps_the_log_until_then(monkeypatch: pytest.MonkeyPatch
     assert "t = 0.040 s into the excision" in fault.reason
     assert fault.record is not None and len(fault.record.t) == 40
     assert "stop" not in robot.configured  # the robot stopped itself (no blocking stop)
+
+
+def test_nothing_is_configured_or_moved_without_confirmation(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    asked: list[str] = []
+
+    def decline(summary: str) -> bool:
+        asked.append(summary)
+        return False
+
+    robot, refused = _fake_run(monkeypatch, RuntimeError("unused"), 100, decline)
+    assert not isinstance(refused, ExecutionFault)
+    assert refused.details["stage"] == "confirm" and "nothing moved" in refused.reason
+    assert len(asked) == 1 and "fr3" in asked[0] and "approach" in asked[0]
+    assert robot.configured == []  # no thresholds, no payload, no control session
+    assert robot.ticks == 100  # not one state read in a control loop
