@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     from cutctl.robot.scene import Scene
 
 
+IK_BACKENDS = ("pinocchio", "mink")  # cutctl.ik.BACKEND_NAMES (not imported: start-up time)
+
+
 def load_scene_file(path: Path | str | None) -> tuple[PandaModel, Scene]:
     """The Pinocchio model and the MuJoCo scene placed by the scene file ``path``.
 
@@ -57,6 +60,35 @@ def add_scene_argument(parser: argparse.ArgumentParser, help_text: str | None = 
                         help=help_text or "scene TOML in the robots/scene.toml format: the "
                              "phantom's position and yaw on the table (home solved when "
                              "absent; cutctl place writes one)")
+
+
+def add_planning_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--ik``, ``--cut-speed``, ``--ik-tolerance-mm``: how ``execute`` and ``check`` plan."""
+    parser.add_argument("--ik", choices=IK_BACKENDS, default="pinocchio",
+                        help="differential IK backend (default: pinocchio)")
+    parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
+                        help="task limit on the blade speed during the cut [m/s]")
+    parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
+                        help="refuse if the IK blade error exceeds this [mm] (default 1)")
+
+
+def planning_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``ExecuteOptions`` fields of :func:`add_planning_arguments`' flags, checked.
+
+    Raises:
+        InputError: a non-positive ``--cut-speed`` or ``--ik-tolerance-mm``.
+    """
+    from cutctl.motion import TaskLimits
+
+    if args.cut_speed is not None and not args.cut_speed > 0:
+        raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
+    if not args.ik_tolerance_mm > 0:
+        raise InputError(f"--ik-tolerance-mm must be positive, got {args.ik_tolerance_mm:g}")
+    limits = TaskLimits()
+    if args.cut_speed is not None:
+        limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
+    return {"ik_backend": args.ik, "task_limits": limits,
+            "ik_position_tolerance_m": args.ik_tolerance_mm * 1e-3}
 
 
 def margins_summary(report: dict[str, Any]) -> str:
@@ -92,16 +124,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--out", type=Path, default=Path("check"),
                         help="output directory (default: check)")
     add_scene_argument(parser)
-    parser.add_argument("--ik", choices=("pinocchio", "mink"), default="pinocchio",
-                        help="differential IK backend (default: pinocchio)")
+    add_planning_arguments(parser)
     parser.add_argument("--robot-model", choices=("panda", "fr3"), default="panda",
                         help="whose joint limits the checks use (default: panda; the FR3's "
                              "velocity limits depend on the joint position), as execute "
                              "--robot-model: check with the arm you will run on")
-    parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
-                        help="task limit on the blade speed during the cut [m/s]")
-    parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
-                        help="refuse if the IK blade error exceeds this [mm] (default 1)")
     parser.add_argument("--plots", action="store_true",
                         help="also write the IK log and plots when the check passes")
     parser.add_argument("--no-plots", action="store_true", help="never draw plots")
@@ -115,10 +142,7 @@ def run_check(args: argparse.Namespace) -> int:
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
-    if args.cut_speed is not None and not args.cut_speed > 0:
-        raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
-    if not args.ik_tolerance_mm > 0:
-        raise InputError(f"--ik-tolerance-mm must be positive, got {args.ik_tolerance_mm:g}")
+    planning = planning_options(args)
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out}: exists and is not a directory")
     panda, scene = load_scene_file(args.scene)
@@ -126,15 +150,9 @@ def run_check(args: argparse.Namespace) -> int:
     from cutctl.execute.outputs import write_outputs
     from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
     from cutctl.files import save_json_atomic
-    from cutctl.motion import TaskLimits
     from cutctl.report.summary import summarise_execution
 
-    limits = TaskLimits()
-    if args.cut_speed is not None:
-        limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
-    options = ExecuteOptions(ik_backend=args.ik, task_limits=limits,
-                             ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
-                             robot_model=args.robot_model)
+    options = ExecuteOptions(**planning, robot_model=args.robot_model)
     result = execute_trajectory(trajectory, options, panda=panda, scene=scene, dry_run=True)
     result.report["trajectory"]["path"] = str(args.trajectory)
     result.report["check"] = {"dry_run": True, "simulated": False}

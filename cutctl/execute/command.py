@@ -1,9 +1,8 @@
-"""``cutctl execute traj.npz --out DIR``: faithful simulated execution with its report."""
+"""``cutctl execute traj.npz --out DIR``: faithful execution (simulated or on a Franka)."""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import time
@@ -12,25 +11,24 @@ from pathlib import Path
 from cutctl.errors import InputError
 
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")
-IK_BACKENDS = ("pinocchio", "mink")
 REALISM_NAMES = ("ideal", "lab")  # cutctl.sim.realism (not imported: start-up time)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``execute`` sub-command."""
     parser = subparsers.add_parser(
-        "execute", help="execute a blade trajectory on the simulated Panda",
+        "execute", help="execute a blade trajectory (simulation, or a Franka with --robot)",
         description="Time the trajectory with ruckig, track it with differential IK, check "
                     "the Franka limits, simulate it in MuJoCo under torque control with the "
-                    "blade in the tissue phantom, and write log.npz, report.json and plots.")
+                    "blade in the tissue phantom (or run it on a Franka with --robot), and "
+                    "write log.npz, report.json and plots.")
     parser.add_argument("trajectory", type=Path, help="traj.npz (DESIGN.md format)")
     parser.add_argument("--out", type=Path, default=Path("run"), help="output directory")
-    parser.add_argument("--ik", choices=IK_BACKENDS, default="pinocchio",
-                        help="differential IK backend (default: pinocchio)")
+    from cutctl.execute.check import add_planning_arguments, add_scene_argument
+
+    add_planning_arguments(parser)
     parser.add_argument("--tissue", choices=TISSUE_KINDS, default="cutting",
                         help="tissue model (default: cutting)")
-    from cutctl.execute.check import add_scene_argument
-
     add_scene_argument(parser)
     parser.add_argument("--realism", choices=REALISM_NAMES, default="lab",
                         help="lab: identified Panda with friction, one tick of command delay, "
@@ -41,10 +39,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--tissue-config", type=Path, default=None, metavar="FILE",
                         help="tissue configuration in place of robots/tissue.toml (e.g. "
                              "written by cutctl calibrate)")
-    parser.add_argument("--cut-speed", type=float, default=None, metavar="M_PER_S",
-                        help="task limit on the blade speed during the cut [m/s]")
-    parser.add_argument("--ik-tolerance-mm", type=float, default=1.0,
-                        help="refuse if the IK blade error exceeds this [mm] (default 1)")
     parser.add_argument("--no-plots", action="store_true",
                         help="skip the PNG plots and the keyframe strip")
     parser.add_argument("--video", action="store_true",
@@ -75,11 +69,9 @@ def run_execute(args: argparse.Namespace) -> int:
         from cutctl.sim.tissue.config import load_tissue_config
 
         load_tissue_config(args.tissue_config)
-    if args.cut_speed is not None and not args.cut_speed > 0:
-        raise InputError(f"--cut-speed must be positive, got {args.cut_speed:g}")
-    if not args.ik_tolerance_mm > 0:
-        raise InputError(f"--ik-tolerance-mm must be positive, got {args.ik_tolerance_mm:g}")
-    from cutctl.execute.check import load_scene_file
+    from cutctl.execute.check import load_scene_file, margins_summary, planning_options
+
+    planning = planning_options(args)
 
     panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
     if args.out.exists() and not args.out.is_dir():
@@ -98,21 +90,14 @@ def run_execute(args: argparse.Namespace) -> int:
 
     from cutctl.execute.outputs import write_outputs
     from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
-    from cutctl.motion import TaskLimits
     from cutctl.report.summary import summarise_execution
 
-    limits = TaskLimits()
-    if args.cut_speed is not None:
-        limits = dataclasses.replace(limits, cut_speed=args.cut_speed)
-    options = ExecuteOptions(ik_backend=args.ik, tissue=args.tissue, task_limits=limits,
-                             ik_position_tolerance_m=args.ik_tolerance_mm * 1e-3,
+    options = ExecuteOptions(**planning, tissue=args.tissue,
                              progress=not args.quiet and sys.stderr.isatty(),
                              realism=args.realism, noise_seed=args.noise_seed,
                              tissue_config=(None if args.tissue_config is None
-                                            else str(args.tissue_config)))
-    from cutctl.execute.check import margins_summary
-
-    options = dataclasses.replace(options, robot_model=args.robot_model)
+                                            else str(args.tissue_config)),
+                             robot_model=args.robot_model)
     executor = None
     if args.robot is not None:  # a Franka over the FCI instead of the simulation
         from cutctl.fci.cli import make_robot_executor
@@ -140,7 +125,8 @@ def run_execute(args: argparse.Namespace) -> int:
         render_after_execute(args.out, quiet=args.quiet)
     if not args.quiet:
         print(summarise_execution(result.report))
-        if margins_summary(result.report):
-            print(margins_summary(result.report))
+        margins = margins_summary(result.report)
+        if margins:
+            print(margins)
         print(f"outputs in {args.out}/")
     return 0 if result.ok else 3
