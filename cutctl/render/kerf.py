@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from cutctl.robot.config import SceneConfig
 from cutctl.skill.sections import true_runs
 from cutctl.spatial import FloatArray
 
@@ -54,6 +55,12 @@ class KerfPath:
                 line = np.vstack([line, self.surface[index][None, :]])
             lines.append(line)
         return lines
+
+    def world_polylines_at(self, index: int, config: SceneConfig) -> list[FloatArray]:
+        """:meth:`polylines_at` in the world frame of ``config`` [m], ``KERF_LIFT_M`` up."""
+        lift = np.array([0.0, 0.0, KERF_LIFT_M])
+        return [np.asarray(config.transform_phantom_to_world(line + lift))
+                for line in self.polylines_at(index)]
 
 
 def kerf_path(position: FloatArray, in_tissue: NDArray[np.bool_],

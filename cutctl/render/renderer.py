@@ -27,7 +27,6 @@ from cutctl.errors import InputError, RenderError
 from cutctl.render.gl import make_gl_context
 from cutctl.render.kerf import (
     KERF_HALF_WIDTH_M,
-    KERF_LIFT_M,
     KERF_RGBA,
     KerfPath,
     add_box_polyline,
@@ -147,14 +146,9 @@ class RunRenderer:
             raise InputError(f"camera {camera}: unknown, choose one of {', '.join(CAMERA_NAMES)}")
         self._camera.fixedcamid = self.model.camera(camera).id
 
-    def phantom_to_world(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Phantom-frame points (k, 3) [m] to the world, lifted ``KERF_LIFT_M`` off the top."""
-        lifted = np.asarray(points, dtype=float) + np.array([0.0, 0.0, KERF_LIFT_M])
-        return np.asarray(self.scene.config.transform_phantom_to_world(lifted))
-
     def kerf_world(self, kerf: KerfPath, index: int) -> list[NDArray[np.float64]]:
-        """The kerf opened at log sample ``index``, world frame."""
-        return [self.phantom_to_world(line) for line in kerf.polylines_at(index)]
+        """The kerf opened at log sample ``index``, world frame of this scene."""
+        return kerf.world_polylines_at(index, self.scene.config)
 
     def render(self, q: NDArray[np.float64], overlay: FrameOverlay | None = None) -> np.ndarray:
         """Render one frame at joint angles ``q`` (7,) [rad]; returns (H, W, 3) uint8 (reused)."""
@@ -168,7 +162,7 @@ class RunRenderer:
             for line in overlay.kerf_lines:
                 add_box_polyline(self._vscene, line, KERF_HALF_WIDTH_M, KERF_RGBA)
             if overlay.force_blade is not None:
-                self._add_force_arrow(overlay.force_blade)
+                add_force_arrow(self._vscene, self.scene, self.data, overlay.force_blade)
         mujoco.mjr_render(self._rect, self._vscene, self._context)
         if overlay is not None:
             mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT,
@@ -180,9 +174,6 @@ class RunRenderer:
                                    overlay.caption, "", self._context)
         mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
         return np.flipud(self._pixels)
-
-    def _add_force_arrow(self, force_blade: NDArray[np.float64]) -> None:
-        add_force_arrow(self._vscene, self.scene, self.data, force_blade)
 
     def close(self) -> None:
         """Free the MuJoCo and OpenGL contexts."""

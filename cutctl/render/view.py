@@ -19,7 +19,6 @@ import numpy as np
 from cutctl.render.hud import hud_text
 from cutctl.render.kerf import (
     KERF_HALF_WIDTH_M,
-    KERF_LIFT_M,
     KERF_RGBA,
     add_box_polyline,
     kerf_path,
@@ -88,7 +87,6 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
     model, data = scene.model, mujoco.MjData(scene.model)
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     clock = _Clock(float(replay.t[0]), float(replay.t[-1]), speed)
-    lift = np.array([0.0, 0.0, KERF_LIFT_M])
     threads_before = set(threading.enumerate())
     with mujoco.viewer.launch_passive(model, data, key_callback=clock.key,
                                       show_left_ui=False, show_right_ui=False) as handle:
@@ -107,9 +105,8 @@ def view_replay(replay: Replay, speed: float = 1.0, loop: bool = False) -> None:
                 mujoco.mj_forward(model, data)  # the viewer copies the whole state
                 user = handle.user_scn
                 user.ngeom = 0
-                for line in kerf.polylines_at(index):
-                    world = np.asarray(scene.config.transform_phantom_to_world(line + lift))
-                    add_box_polyline(user, world, KERF_HALF_WIDTH_M, KERF_RGBA)
+                for line in kerf.world_polylines_at(index, scene.config):
+                    add_box_polyline(user, line, KERF_HALF_WIDTH_M, KERF_RGBA)
                 if replay.force is not None:
                     add_force_arrow(user, scene, data, replay.force[index])
             labels, values = hud_text(replay, index)
