@@ -165,7 +165,7 @@ def render_video(replay: Replay, output: Path, fps: float = 30.0,
                                         frame_overlay(replay, int(index), kerf, renderer,
                                                       camera))
                 render_times.append(time.perf_counter() - tick)
-                sender.put(np.ascontiguousarray(frame))  # a copy: the renderer reuses its
+                sender.put(np.ascontiguousarray(frame))  # a copy: the buffer is reused
             sender.finish()
         except (OSError, RuntimeError) as exc:
             raise RenderError(f"ffmpeg failed writing {output}: {exc}") from exc
