@@ -60,6 +60,7 @@ def _assert_robot_run(code: int, report: dict[str, Any], log: dict[str, np.ndarr
     assert report["robot_model"] == "fr3"
     fci = report["execution"]["fci"]
     assert fci["control"] == control and fci["libfranka_errors"] == []
+    # franky-sim reports 1.0 on every tick: this checks that the rate is read and reported.
     assert fci["command_success_rate"]["min"] >= 0.99
     assert report["limits"]["ok"], report["limits"]["violations"]
     assert set(LOG_KEYS) - {"phase"} <= set(log)
