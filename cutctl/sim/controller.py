@@ -92,14 +92,15 @@ class JointImpedanceController:
         return reference.qdd + self.stiffness * reference.q + self.damping * reference.qd
 
     def compute(self, data: mujoco.MjData, reference_acceleration: FloatArray,
-                out: FloatArray, feedforward: FloatArray | None = None) -> FloatArray:
+                out: FloatArray) -> FloatArray:
         """Write the torque command into ``out`` and return it.
 
         ``data`` (of the controller's model) must hold the position- and
         velocity-dependent quantities at the measured state (``mj_step1``, or
         ``mj_fwdPosition`` + ``mj_fwdVelocity``). ``reference_acceleration`` is the
-        tick's row of :meth:`reference_acceleration`; ``feedforward`` [N m] is added
-        (the loop passes -J^T W_ext when the measured-load feedforward is on).
+        tick's row of :meth:`reference_acceleration`. No measured load: the loop's
+        settling phase, blade in free space (the loop itself uses
+        :meth:`compute_from_state` and adds -J^T W_ext through ``mj_applyFT``).
         """
         acc, scratch = self._acceleration, self._scratch
         np.multiply(data.qpos, self.stiffness, out=acc)
@@ -109,8 +110,6 @@ class JointImpedanceController:
         mujoco.mj_mulM(self.model, data, out, acc)
         out += data.qfrc_bias
         out -= data.qfrc_passive
-        if feedforward is not None:
-            out += feedforward
         return out
 
     def state_gains(self, state_size: int) -> FloatArray:
