@@ -25,6 +25,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cutctl.fci.connection import connect
 from cutctl.fci.executor import FciExecutor, FciSettings
 from cutctl.robot.execution import JointReference
 from cutctl.robot.limits import FR3_JOINT_LIMITS
@@ -55,9 +56,7 @@ def main() -> int:
     if host is None:
         host, process = start_sim()
     try:
-        import pylibfranka
-
-        robot = pylibfranka.Robot(host, pylibfranka.RealtimeConfig.kIgnore)
+        robot = connect(host, realtime=False)  # probed first: a silent --host fails in 3 s
         q0 = np.asarray(robot.read_once().q)
         del robot
         m = round(args.seconds * 1000)
@@ -79,8 +78,12 @@ def main() -> int:
                   f"  p99/1 ms = {own['p99'] / 1000:.3f}")
     finally:
         if process is not None:
-            process.send_signal(signal.SIGINT)
-            process.wait(10)
+            process.send_signal(signal.SIGINT)  # its own clean shutdown first
+            try:
+                process.wait(10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
     return 0
 
 
