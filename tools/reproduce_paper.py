@@ -47,15 +47,16 @@ from typing import Any
 
 import numpy as np
 
+from cutctl.optimise.objectives import FEATURE_NAMES
+from cutctl.optimise.sweep import correlations, pearson
+
 EXPERTS = ("A", "B", "C", "D")
 SWEEP_RHO = "1:10:20"
 SWEEP_SEEDS = 3
 BO_SEED = 0
 BO_ITERATIONS = 6
 NEAREST_FEATURES = ("Consistency", "Smoothness", "Energy")
-FEATURES = ("Amplitude", "Consistency", "Smoothness", "Energy", "Confidence")
-PAPER_R = {"Smoothness": 0.74, "Consistency": 0.82, "Confidence": 0.78, "Energy": 0.58,
-           "Amplitude": None}
+FEATURES = FEATURE_NAMES
 
 
 def cutctl(*args: str) -> list[str]:
@@ -119,15 +120,6 @@ def run_experiments(args: argparse.Namespace, out: Path) -> None:
 # ----------------------------------------------------------------------------- analysis
 
 
-def pearson(x: np.ndarray, y: np.ndarray) -> tuple[float | None, float | None]:
-    from scipy.stats import pearsonr
-
-    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return None, None
-    result = pearsonr(x, y)
-    return float(result.statistic), float(result.pvalue)
-
-
 def analyse(out: Path) -> dict[str, Any]:
     """Every figure of the comparison from the runs' journals and results."""
     from cutctl.forces.reference import human_reference
@@ -140,11 +132,7 @@ def analyse(out: Path) -> dict[str, Any]:
     result: dict[str, Any] = {"sweep": {"trials": len(records), "failed": len(records) - len(ok),
                                         "rho_grid": SWEEP_RHO, "seeds": SWEEP_SEEDS}}
     # 1. Pearson table.
-    table = {}
-    for name in FEATURES:
-        r, p = pearson(rho, np.array([t.raw[name] for t in ok]))
-        table[name] = {"r": r, "p": p, "n": len(ok), "paper_r": PAPER_R[name]}
-    result["pearson"] = table
+    result["pearson"] = correlations(records)
     # Per-rho means and spreads (and the human range).
     ref = human_reference()
     grid = sorted({round(t.rho, 9) for t in ok})

@@ -388,25 +388,28 @@ def correlations(records: Sequence[JournalRecord]) -> dict[str, dict[str, Any]]:
     The z-scored features are affine in the raw ones, so they have the same r.
     Fewer than 3 usable trials, or a constant feature or rho, give r = p = None.
     """
-    from scipy.stats import pearsonr
-
     table: dict[str, dict[str, Any]] = {}
     for name in FEATURE_NAMES:
         pairs = [(r.rho, r.raw[name]) for r in records
                  if r.ok and name in r.raw and math.isfinite(r.raw[name])]
-        entry: dict[str, Any] = {"n": len(pairs), "r": None, "p": None, "significant": None,
-                                 "paper_r": PAPER_CORRELATIONS.get(name),
-                                 "paper_significant": PAPER_CORRELATIONS.get(name) is not None}
-        if len(pairs) >= 3:
-            rho = np.array([p[0] for p in pairs])
-            value = np.array([p[1] for p in pairs])
-            if np.ptp(rho) > 0 and np.ptp(value) > 0:
-                result = pearsonr(rho, value)
-                entry["r"] = float(result.statistic)
-                entry["p"] = float(result.pvalue)
-                entry["significant"] = bool(result.pvalue < SIGNIFICANCE)
-        table[name] = entry
+        r_value, p_value = pearson(np.array([p[0] for p in pairs]),
+                                   np.array([p[1] for p in pairs]))
+        table[name] = {"n": len(pairs), "r": r_value, "p": p_value,
+                       "significant": None if p_value is None else p_value < SIGNIFICANCE,
+                       "paper_r": PAPER_CORRELATIONS.get(name),
+                       "paper_significant": PAPER_CORRELATIONS.get(name) is not None}
     return table
+
+
+def pearson(x: np.ndarray, y: np.ndarray) -> tuple[float | None, float | None]:
+    """Pearson r of ``x`` and ``y`` and its two-sided p; (None, None) with fewer than 3
+    pairs or a constant ``x`` or ``y`` (r undefined)."""
+    from scipy.stats import pearsonr
+
+    if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return None, None
+    result = pearsonr(x, y)
+    return float(result.statistic), float(result.pvalue)
 
 
 def correlation_table_text(table: Mapping[str, Mapping[str, Any]]) -> str:
