@@ -18,10 +18,13 @@ that moment):
    execute output) against the execute's own wall time;
 4. the physics: the example executed with the plain scene and with the visual scene
    (in turn, ``--repeats`` times): the logs compared bit for bit, and the loop's wall
-   time per tick and mj_step's share (report ``timing.loop_us_per_tick``) of each.
+   time per tick and mj_step's share (report ``timing.loop_us_per_tick``) of each;
+5. the settings the render model chose: the 1280x720 overview frame cost with the key
+   light's shadows and with 4x MSAA against neither, and ffmpeg's CPU per frame with
+   x264 ``veryfast`` against ``ultrafast`` (the same 60 rendered frames encoded twice).
 
 Usage: MUJOCO_GL=egl python tools/render_bench.py [--run DIR] [--repeats 2]
-       [--skip frames,video,keyframes,physics]
+       [--skip frames,video,keyframes,physics,settings]
 """
 
 from __future__ import annotations
@@ -76,14 +79,17 @@ def _bare_scene_ms(width: int, height: int, frames: int = 20) -> tuple[float, fl
 
 
 def _scene_ms(replay, width: int, height: int, camera: str,  # type: ignore[no-untyped-def]
-              frames: int = 20) -> tuple[float, float]:
+              frames: int = 20, shadows: bool = False, msaa: int = 0) -> tuple[float, float]:
     from cutctl.render.hud import frame_overlay
     from cutctl.render.kerf import kerf_path
     from cutctl.render.renderer import RunRenderer
+    from cutctl.robot.scene import build_scene
 
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     samples = np.linspace(0, len(replay.t) - 1, frames).astype(int)
-    with RunRenderer(width, height, camera) as renderer:
+    scene = build_scene(visual=True)
+    scene.model.vis.quality.offsamples = msaa  # read when the MjrContext is made
+    with RunRenderer(width, height, camera, scene=scene, shadows=shadows) as renderer:
         renderer.render(replay.q[0])
         walls, cpu0 = [], time.process_time()
         for index in samples:
@@ -172,6 +178,51 @@ def physics_section(repeats: int) -> None:
           f"({_load()})")
 
 
+def _ffmpeg_cpu_ms(frames: list[np.ndarray], preset: str) -> float:
+    """ffmpeg's CPU per frame [ms] (children rusage) encoding ``frames`` with ``preset``."""
+    import imageio_ffmpeg
+
+    from cutctl.render.video import X264_CRF
+
+    height, width = frames[0].shape[:2]
+    with tempfile.TemporaryDirectory() as tmp:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        writer = imageio_ffmpeg.write_frames(
+            str(Path(tmp) / "x.mp4"), (width, height), fps=30, codec="libx264",
+            pix_fmt_in="rgb24", pix_fmt_out="yuv420p", macro_block_size=2,
+            ffmpeg_log_level="error", output_params=["-preset", preset, "-crf", str(X264_CRF)])
+        writer.send(None)
+        for frame in frames:
+            writer.send(frame)
+        writer.close()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return cpu / len(frames) * 1e3
+
+
+def settings_section(replay) -> None:  # type: ignore[no-untyped-def]
+    from cutctl.render.hud import frame_overlay
+    from cutctl.render.kerf import kerf_path
+    from cutctl.render.renderer import RunRenderer
+    from cutctl.render.video import X264_PRESET
+
+    print("5. render settings, 1280x720 overview [ms/frame: median wall, CPU]")
+    plain_wall, plain_cpu = _scene_ms(replay, 1280, 720, "overview")
+    for name, options in (("shadows", {"shadows": True}), ("4x MSAA", {"msaa": 4})):
+        wall, cpu = _scene_ms(replay, 1280, 720, "overview", **options)
+        print(f"   {name:8s}: wall {wall:6.1f}  CPU {cpu:6.1f}  vs none {plain_wall:6.1f} "
+              f"{plain_cpu:6.1f}: ratio (wall) {wall / plain_wall:4.2f}   ({_load()})")
+    kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
+    with RunRenderer(1280, 720, "overview") as renderer:
+        frames = [np.ascontiguousarray(renderer.render(
+            replay.q[i], frame_overlay(replay, int(i), kerf, renderer, "overview")))
+            for i in np.linspace(0, len(replay.t) - 1, 60).astype(int)]
+    fast = _ffmpeg_cpu_ms(frames, X264_PRESET)
+    slow = _ffmpeg_cpu_ms(frames, "veryfast")
+    print(f"   x264 CPU: {X264_PRESET} {fast:.1f} ms/frame, veryfast {slow:.1f} ms/frame: "
+          f"ratio {fast / slow:.2f}   ({_load()})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", type=Path, default=None, help="a run directory to render")
@@ -198,6 +249,8 @@ def main() -> None:
             keyframes_section(run_dir, out_dir)
         if "physics" not in skip:
             physics_section(args.repeats)
+        if "settings" not in skip:
+            settings_section(load_replay(run_dir))
 
 
 if __name__ == "__main__":

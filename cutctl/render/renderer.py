@@ -100,7 +100,8 @@ class RunRenderer:
         height: Frame height [px].
         camera: One of :data:`cutctl.robot.scene_visual.CAMERA_NAMES`.
         scene: A ``build_scene(visual=True)`` scene (built from ``robots/`` if None).
-        shadows: Draw the key light's shadows (about twice the frame time).
+        shadows: Draw the key light's shadows (2.3-2.6x the frame time at 1280x720 on
+            llvmpipe: ``tools/render_bench.py``, section 5).
 
     Raises:
         InputError: Unknown camera, or a frame larger than the offscreen buffer.
@@ -129,7 +130,7 @@ class RunRenderer:
             self._gl.free()
             raise RenderError(f"OpenGL ({self.backend}) cannot render: {exc}") from exc
         self._vscene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + MAX_USER_GEOMS)
-        # Shadows double the frame time of a software rasteriser (and alias on the thin
+        # Shadows multiply a software rasteriser's frame time (see above; and alias on the thin
         # blade); floor reflections are off in the model's materials.
         self._vscene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self._option = mujoco.MjvOption()

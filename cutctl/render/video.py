@@ -31,7 +31,7 @@ from cutctl.robot.scene import Scene, build_scene
 
 MAX_SIZE_PX = 3840
 MAX_FPS = 240.0
-X264_PRESET = "ultrafast"  # ~1/3 of veryfast's CPU; the files stay small
+X264_PRESET = "ultrafast"  # 0.56-0.67 of veryfast's CPU (render_bench.py, 5); files stay small
 X264_CRF = 23
 
 

@@ -223,7 +223,7 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.visual.quality.shadowsize = 2048  # shadows are off in videos (renderer flag)
     spec.visual.quality.numslices = 16  # the handle capsule: fewer triangles
     spec.visual.quality.numstacks = 8
-    spec.visual.quality.offsamples = 0  # no MSAA: 3-4x the software-GL frame time
+    spec.visual.quality.offsamples = 0  # 4x MSAA: 2.6-3.2x the CPU (render_bench.py, 5)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=384,
                      rgb1=[0.78, 0.8, 0.84], rgb2=[0.38, 0.4, 0.45])
