@@ -83,7 +83,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cutctl.errors import ConfigError, InputError
-from cutctl.optimise.journal import Journal, JournalRecord, make_header
+from cutctl.optimise.journal import Journal, JournalRecord
 from cutctl.optimise.objectives import FEATURE_NAMES
 
 if TYPE_CHECKING:
@@ -378,8 +378,7 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
     Each batch's journal (``work/<name>.jsonl``) has the header ``cutctl sweep``
     would write for the same trials, so a rerun resumes it.
     """
-    from cutctl.optimise.provenance import input_digests
-    from cutctl.optimise.sweep import describe_trial_function, make_tasks, run_trials, trial_record
+    from cutctl.optimise.sweep import make_tasks, run_trials, sweep_header, trial_record
     from cutctl.optimise.trial import TrialSettings, run_trial
 
     journals: dict[str, Journal] = {}
@@ -388,10 +387,7 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
         for batch in batches:
             trial = TrialSettings(realism=settings.realism, execute_options={
                 **dict(settings.execute_options), "tissue_config": str(batch.tissue_config)})
-            header = make_header("sweep", {
-                "rho": [float(r) for r in batch.rhos], "seeds": int(batch.seeds),
-                "trial": trial.to_json(), "chain": describe_trial_function(run_trial),
-                "inputs": input_digests(trial)})
+            header = sweep_header(batch.rhos, batch.seeds, trial, run_trial)
             path = work / f"{batch.name}.jsonl"
             journal = (Journal.resume(path, header) if path.exists()
                        else Journal.create(path, header))

@@ -154,11 +154,7 @@ def run_sweep(rhos: Sequence[float] | np.ndarray, seeds: int, journal_path: str 
     if n_workers < 1:
         raise InputError(f"--workers must be at least 1, got {n_workers}")
     tasks = make_tasks(rhos, seeds)
-    digests = dict(inputs) if inputs is not None else input_digests(trial_settings)
-    header = make_header("sweep", {"rho": [float(r) for r in rhos], "seeds": int(seeds),
-                                   "trial": trial_settings.to_json(),
-                                   "chain": describe_trial_function(trial_fn),
-                                   "inputs": digests})
+    header = sweep_header(rhos, seeds, trial_settings, trial_fn, inputs)
     path = Path(journal_path)
     journal = (Journal.resume(path, header) if resume and path.exists()
                else Journal.create(path, header))
@@ -183,6 +179,26 @@ def run_sweep(rhos: Sequence[float] | np.ndarray, seeds: int, journal_path: str 
             bar.close()
         records = sorted(journal.records, key=lambda r: r.index)
     return records
+
+
+def sweep_header(rhos: Sequence[float] | np.ndarray, seeds: int, settings: TrialSettings,
+                 trial_fn: TrialFunction = run_trial,
+                 inputs: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The journal header of a sweep (a resume with another one is refused).
+
+    Args:
+        rhos: rho grid.
+        seeds: Seeds per rho.
+        settings: Trial settings.
+        trial_fn: The trial function (named in the header).
+        inputs: Digests of the files the trials read (default:
+            :func:`cutctl.optimise.provenance.input_digests` of ``settings``).
+    """
+    digests = dict(inputs) if inputs is not None else input_digests(settings)
+    return make_header("sweep", {"rho": [float(r) for r in rhos], "seeds": int(seeds),
+                                 "trial": settings.to_json(),
+                                 "chain": describe_trial_function(trial_fn),
+                                 "inputs": digests})
 
 
 def describe_trial_function(trial_fn: TrialFunction) -> str:

@@ -174,3 +174,37 @@ def test_bad_calibrate_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFi
     err = capsys.readouterr().err
     assert code == 2 and re.search(message, err) and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_batches_journal_as_sweeps_and_resume(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each batch's journal is the one `cutctl sweep` writes for its trials: run_sweep
+    resumes it (same header) with nothing left to run, and a rerun of the batches runs
+    nothing again; each trial ran with its own batch's tissue file."""
+    from cutctl.optimise import trial as trial_module
+    from cutctl.optimise.calibrate import Batch, CalibrationSettings, run_batches
+    from cutctl.optimise.sweep import run_sweep
+    from cutctl.optimise.trial import TrialResult, TrialSettings
+
+    calls: list[tuple[float, int, str]] = []
+
+    def fake_trial(rho: float, seed: int, settings: TrialSettings) -> TrialResult:
+        calls.append((rho, seed, settings.execute_options["tissue_config"]))
+        return TrialResult(rho, seed, "failed", "not executed in this test")
+
+    monkeypatch.setattr(trial_module, "run_trial", fake_trial)
+    settings = CalibrationSettings(rhos=(1.0, 2.0), seeds=2, workers=1)
+    files = [tmp_path / "a.toml", tmp_path / "b.toml"]
+    for file in files:
+        file.write_text(DEFAULT_TISSUE_PATH.read_text())
+    batches = [Batch(file.stem, file, settings.rhos, settings.seeds) for file in files]
+    results = run_batches(batches, settings, tmp_path, log=lambda line: None)
+    assert sorted(calls) == sorted((r, s, str(f)) for f in files for r in (1.0, 2.0)
+                                   for s in (0, 1))
+    assert [len(results[b.name]) for b in batches] == [4, 4]
+    calls.clear()
+    assert run_batches(batches, settings, tmp_path, log=lambda line: None) == results
+    trial = TrialSettings(realism="lab", execute_options={"tissue_config": str(files[0])})
+    resumed = run_sweep(settings.rhos, settings.seeds, tmp_path / "a.jsonl", trial,
+                        backend="serial", trial_fn=fake_trial, resume=True, progress=False)
+    assert resumed == results["a"] and calls == []
