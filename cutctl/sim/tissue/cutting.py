@@ -160,8 +160,9 @@ bit for bit.
 
 Performance: one call is pure Python on floats (no array allocation except
 the two returned 3-vectors, made with ``np.empty`` and three stores, a third
-of the cost of ``np.array``); the slab clipping, the kerf's commit test and the
-field's bilinear read are written out in line, and the diagnostics are
+of the cost of ``np.array``); the slab clipping and the kerf's commit test are
+written out in line (the field's bilinear read is :meth:`ToughnessField.at`:
+written out, it saved nothing measurable), and the diagnostics are
 computed only when asked for. ``tools/tissue_bench.py`` measures it, ideal and
 lab, against the reference timing it prints.
 """
@@ -298,8 +299,6 @@ class CuttingModel:
         self._field = (None if heterogeneity is None else
                        ToughnessField(heterogeneity.mean_toughness, heterogeneity, phantom.length,
                                       phantom.width, self.seed))
-        self._field_lookup = (self._field.lookup_constants() if self._field is not None
-                              else (0.0, 0.0, 0.0, 0, 0, 0, []))
         amplitude = 0.0 if heterogeneity is None else heterogeneity.stick_slip_amplitude
         self._slip_amplitude = amplitude  # a
         self._slip_gain = (2.0 * amplitude / heterogeneity.stick_slip_length
@@ -495,8 +494,6 @@ class CuttingModel:
         if field is None:
             toughness = self._toughness  # homogeneous phantom: R = R0
         else:
-            field_x0, field_y0, field_inv_cell, field_nx1, field_ny1, field_ny, field_values \
-                = self._field_lookup
             # Lab phantom: the field at the tip times the crack front's load factor m,
             # which rises with the advance into virgin material and drops by 2a at the
             # initiation level 1 + a (stick-slip, cutctl.sim.tissue.heterogeneity).
@@ -510,28 +507,7 @@ class CuttingModel:
                     jitter = field.jitter
                     self._cycle_gain = self._slip_gain / jitter[cycle % len(jitter)]
                 self._load = load
-            # R at the tip: ToughnessField.at written out (bilinear, clamped at the edges).
-            gx = (px - field_x0) * field_inv_cell - 0.5
-            gy = (py - field_y0) * field_inv_cell - 0.5
-            if gx <= 0.0:
-                ix, tx = 0, 0.0
-            elif gx >= field_nx1:
-                ix, tx = field_nx1 - 1, 1.0
-            else:
-                ix = int(gx)
-                tx = gx - ix
-            if gy <= 0.0:
-                iy, ty = 0, 0.0
-            elif gy >= field_ny1:
-                iy, ty = field_ny1 - 1, 1.0
-            else:
-                iy = int(gy)
-                ty = gy - iy
-            store = field_values
-            k = ix * field_ny + iy
-            low = store[k] + (store[k + 1] - store[k]) * ty
-            high = store[k + field_ny] + (store[k + field_ny + 1] - store[k + field_ny]) * ty
-            toughness = (low + (high - low) * tx) * load
+            toughness = field.at(px, py) * load  # R at the tip
         c_frac = toughness * (virgin / length) * abs(slip_push) * inv_speed * inv_speed
         c_fric = (self._mu * normal + self._b * speed) * inv_speed  # [N s/m^2]
         c_sum = c_frac + c_fric

@@ -160,12 +160,6 @@ class ToughnessField:
         self._y0 = -0.5 * width  # [m]
         self._inv_cell = 1.0 / cell  # [1/m]
 
-    def lookup_constants(self) -> tuple[float, float, float, int, int, int, list[float]]:
-        """(x0, y0, 1/cell, nx − 1, ny − 1, ny, flat values) for a lookup written out in line
-        (the cutting model's hot path reads R as :meth:`at` does)."""
-        return (self._x0, self._y0, self._inv_cell, self.nx - 1, self.ny - 1, self.ny,
-                self._flat)
-
     def at(self, x: float, y: float) -> float:
         """R at (x, y) [m] of the phantom frame [N/m]: bilinear between cell centres,
         clamped to the outermost centres outside them."""
