@@ -144,19 +144,22 @@ def rescale_force_level(values: Mapping[str, np.ndarray], factor: float) -> dict
     Amplitude, Consistency and Energy are linear in the force (the normalised
     profile, its virtual velocity and the HMM regime means scale with it),
     Smoothness is scale-free, and Confidence = z(Smoothness) + z(Consistency) is
-    recomputed from the rescaled Consistency with the human z-score statistics.
+    recomputed from the rescaled Consistency with the human z-score statistics
+    (:func:`cutctl.forces.model_fit.score_features`).
     """
+    from cutctl.forces.feature_names import MODEL_FEATURES
+    from cutctl.forces.model_fit import score_features
     from cutctl.forces.reference import human_reference
 
-    ref = human_reference()
     out = {k: np.asarray(v, dtype=float).copy() for k, v in values.items()}
     for name in FORCE_LINEAR_FEATURES:
         out[name] = out[name] * factor
-    if "Smoothness" not in out or "Consistency" not in out:
+    if not all(name in out for name in MODEL_FEATURES):
         return out
-    out["Confidence"] = ((out["Smoothness"] - ref.mean["Smoothness"]) / ref.std["Smoothness"]
-                         + (out["Consistency"] - ref.mean["Consistency"])
-                         / ref.std["Consistency"])
+    ref = human_reference()
+    out["Confidence"] = np.array([
+        score_features({name: out[name][i] for name in MODEL_FEATURES}, ref.mean,
+                       ref.std)[0]["Confidence"] for i in range(out["Smoothness"].size)])
     return out
 
 

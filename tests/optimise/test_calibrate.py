@@ -208,3 +208,18 @@ def test_batches_journal_as_sweeps_and_resume(tmp_path: Path,
     resumed = run_sweep(settings.rhos, settings.seeds, tmp_path / "a.jsonl", trial,
                         backend="serial", trial_fn=fake_trial, resume=True, progress=False)
     assert resumed == results["a"] and calls == []
+
+
+def test_rescaled_confidence_is_the_feature_models_confidence() -> None:
+    """Confidence after a rescale is the force model's own z(S) + z(C) of the rescaled
+    features: at k = 1 the humans' Confidence comes back; at k ≠ 1 it moves with z(C)."""
+    from cutctl.forces.reference import human_reference
+
+    ref = human_reference()
+    values = {k: np.asarray(v, dtype=float) for k, v in ref.features.items()}
+    np.testing.assert_allclose(rescale_force_level(values, 1.0)["Confidence"],
+                               values["Confidence"], rtol=1e-12, atol=1e-12)
+    scaled = rescale_force_level(values, 1.3)
+    shift = 0.3 * values["Consistency"] / ref.std["Consistency"]
+    np.testing.assert_allclose(scaled["Confidence"] - values["Confidence"], shift,
+                               rtol=1e-9, atol=1e-12)
