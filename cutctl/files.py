@@ -92,6 +92,22 @@ def save_text_atomic(path: str | os.PathLike[str], text: str) -> None:
         tmp.write_text(text)
 
 
+def require_writable_dir(directory: str | os.PathLike[str], flag: str) -> None:
+    """Create ``directory`` if needed and check a file can be made in it, before any work.
+
+    Raises:
+        InputError: It cannot be created or written (names ``flag`` and the directory).
+    """
+    path = Path(directory)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".cutctl-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{flag}: cannot write there ({exc.strerror})") from exc
+
+
 def save_figure_atomic(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> None:
     """Save a matplotlib figure atomically (the format follows ``path``'s suffix)."""
     fmt = Path(path).suffix.lstrip(".") or "png"

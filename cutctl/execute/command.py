@@ -76,13 +76,9 @@ def run_execute(args: argparse.Namespace) -> int:
     panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out}: exists and is not a directory")
-    try:  # fail now, not after the simulation
-        args.out.mkdir(parents=True, exist_ok=True)
-        probe = args.out / ".cutctl-write-test"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"--out {args.out}: cannot write there ({exc.strerror})") from exc
+    from cutctl.files import require_writable_dir
+
+    require_writable_dir(args.out, f"--out {args.out}")  # fail now, not after the simulation
     if args.video:  # no OpenGL here: exit 2 now, not after the simulation
         from cutctl.render.command import require_gl
 

@@ -60,14 +60,10 @@ def run_render(args: argparse.Namespace) -> int:
     if output.exists() and output.is_dir():
         raise InputError(f"-o {output}: is a directory")
     replay = load_replay(args.run_dir)
-    try:  # an unwritable place fails now, before any rendering
-        output.parent.mkdir(parents=True, exist_ok=True)
-        probe = output.parent / f".{output.name}.write-test"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"-o {output}: cannot write there ({exc.strerror})") from exc
+    from cutctl.files import require_writable_dir
     from cutctl.render.video import render_video
+
+    require_writable_dir(output.parent, f"-o {output}")  # fails now, before any rendering
 
     stats = render_video(replay, output, fps=fps, size=size, camera=args.camera)
     if not args.quiet:

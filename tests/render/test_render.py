@@ -152,6 +152,18 @@ def test_bad_size_or_fps_is_refused_nothing_written(short_run: tuple[ExecutionRe
     assert list(tmp_path.iterdir()) == []
 
 
+def test_unwritable_output_is_refused_before_rendering(short_run: tuple[ExecutionResult, Path],
+                                                       tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    _, run_dir = short_run
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["render", str(run_dir), "-o", str(blocker / "sub" / "x.mp4")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "-o" in err[0] and "cannot write there" in err[0]
+    assert sorted(tmp_path.iterdir()) == [blocker]
+
+
 @pytest.mark.parametrize("content", [None, b"not a zip archive"])
 def test_missing_or_unreadable_log_is_refused(tmp_path: Path, content: bytes | None,
                                               capsys: pytest.CaptureFixture[str]) -> None:
