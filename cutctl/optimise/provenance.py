@@ -100,8 +100,7 @@ def input_digests(settings: TrialSettings) -> dict[str, str]:
         "force_model_settings_sha256": json_sha256(default_settings().to_json()),
         "human_data_sha256": file_sha256(HUMAN_EXCISIONS_PATH, "human reference data"),
         "robot_config_sha256": _robot_config_sha256(
-            getattr(settings, "scene", None),
-            dict(settings.execute_options).get("tissue_config")),
+            settings.scene, dict(settings.execute_options).get("tissue_config")),
     }
 
 
