@@ -71,9 +71,7 @@ def plant_for(scene: Scene, realism: RealismProfile) -> Plant:
 
 def _phantom_rotation(scene: Scene) -> FloatArray | None:
     """R_world_phantom when the phantom is turned in the world, else None."""
-    if not getattr(scene.config, "rotated", False):
-        return None
-    return np.asarray(scene.config.rotation, dtype=np.float64)
+    return scene.config.rotation if scene.config.rotated else None
 
 
 def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
