@@ -14,6 +14,7 @@ from cutctl.cli import main
 from cutctl.errors import InputError, RenderError
 from cutctl.execute.outputs import write_outputs
 from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
+from cutctl.files import save_npz_atomic
 from cutctl.motion import PHASE_NAMES
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.render.hud import frame_overlay
@@ -219,9 +220,9 @@ def _replay(in_tissue: np.ndarray, position: np.ndarray | None = None) -> Replay
     pose[:, 3] = 1.0
     if position is not None:
         pose[:, :3] = position
-    return Replay(t=np.arange(m) * 1e-3, q=np.zeros((m, 7)), pose=pose, pose_cmd=None,
-                  force=None, in_tissue=in_tissue, phase=np.full(m, 3), rho=None, seed=None,
-                  measured=True)
+    t = np.arange(m, dtype=np.float64) * 1e-3  # [s] at 1 kHz
+    return Replay(t=t, q=np.zeros((m, 7)), pose=pose, pose_cmd=None, force=None,
+                  in_tissue=in_tissue, phase=np.full(m, 3), rho=None, seed=None, measured=True)
 
 
 def test_keyframes_are_entry_mid_arcs_transfer_exit() -> None:
@@ -358,7 +359,7 @@ def test_refused_run_replays_its_reference(short_run: tuple[ExecutionResult, Pat
     run_dir = tmp_path / "refused"
     run_dir.mkdir()
     ik_keys = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
-    np.savez(run_dir / "log.npz", **{k: result.log[k] for k in ik_keys})
+    save_npz_atomic(run_dir / "log.npz", {k: result.log[k] for k in ik_keys})
     replay = load_replay(run_dir)
     assert not replay.measured and np.array_equal(replay.q, result.log["q_ref"])
     output = tmp_path / "refused.mp4"
