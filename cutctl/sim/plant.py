@@ -13,7 +13,7 @@ identified by Gaz et al. (IEEE RA-L 2019, ``robots/panda_dynamics.toml``):
   Coulomb-like levels phi1 e/(1 + e) for qd -> +inf and -phi1/(1 + e) for
   qd -> -inf (0.12-0.70 N m). The plant adds -tau_f(qd) to the generalised forces
   (``qfrc_applied``), explicitly at the tick's velocity. The slopes at rest are
-  0.7-1.9 N m s/rad; on the lightest joint, 7 (1.46 N m s/rad against ~0.005 kg m^2
+  0.69-1.95 N m s/rad; on the lightest joint, 7 (1.46 N m s/rad against ~0.005 kg m^2
   with the scalpel), b dt / I ~ 0.3, well inside explicit stability (2);
 * the identified link inertias (mass, centre of mass, inertia about it) written into
   a copy of the compiled MuJoCo model, and with ``hand_in_link7`` the URDF's hand and
