@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from cutctl.optimise.calibrate import per_rho_statistics
 from cutctl.optimise.objectives import FEATURE_NAMES
 from cutctl.optimise.sweep import correlations, pearson
 
@@ -136,15 +137,7 @@ def analyse(out: Path) -> dict[str, Any]:
     # Per-rho means and spreads (and the human range).
     ref = human_reference()
     grid = sorted({round(t.rho, 9) for t in ok})
-    per_rho = {}
-    for value in grid:
-        group = [t for t in ok if round(t.rho, 9) == value]
-        per_rho[f"{value:g}"] = {
-            "n": len(group),
-            "mean": {k: float(np.mean([t.raw[k] for t in group])) for k in FEATURES},
-            "sd": {k: float(np.std([t.raw[k] for t in group], ddof=1)) if len(group) > 1
-                   else None for k in FEATURES},
-            "mean_z": {k: float(np.mean([t.z[k] for t in group])) for k in FEATURES}}
+    per_rho = per_rho_statistics(ok)
     result["per_rho"] = per_rho
     result["human_range"] = {k: [float(ref.features[k].min()), float(ref.features[k].max())]
                              for k in FEATURES}

@@ -453,6 +453,27 @@ def heterogeneity_values(het: Any, toughness: float) -> dict[tuple[str, str], fl
             ("heterogeneity", "stick_slip_length"): het.stick_slip_length}
 
 
+def per_rho_statistics(records: Sequence[JournalRecord]) -> dict[str, dict[str, Any]]:
+    """Per rho of the grid (key ``f"{rho:g}"``, rho ascending): the number of successful
+    trials ``n`` and, per feature, the ``mean`` and sample standard deviation ``sd``
+    (ddof 1; None for a single trial) of the raw features and the mean of the z-scored
+    ones ``mean_z``. Failed trials are left out."""
+    by_rho: dict[float, list[JournalRecord]] = {}
+    for r in records:
+        if r.ok:
+            by_rho.setdefault(round(r.rho, 9), []).append(r)
+    table: dict[str, dict[str, Any]] = {}
+    for rho in sorted(by_rho):
+        group = by_rho[rho]
+        table[f"{rho:g}"] = {
+            "n": len(group),
+            "mean": {k: float(np.mean([r.raw[k] for r in group])) for k in FEATURE_NAMES},
+            "sd": {k: float(np.std([r.raw[k] for r in group], ddof=1)) if len(group) > 1
+                   else None for k in FEATURE_NAMES},
+            "mean_z": {k: float(np.mean([r.z[k] for r in group])) for k in FEATURE_NAMES}}
+    return table
+
+
 def validation_figures(records: Sequence[JournalRecord]) -> dict[str, Any]:
     """The targets of issue 12 on one sweep (see the module docstring)."""
     from cutctl.optimise.sweep import correlations
@@ -460,20 +481,14 @@ def validation_figures(records: Sequence[JournalRecord]) -> dict[str, Any]:
     human = human_values()
     values = robot_values(records)
     ok = [r for r in records if r.ok]
-    by_rho: dict[float, list[JournalRecord]] = {}
-    for r in ok:
-        by_rho.setdefault(round(r.rho, 9), []).append(r)
     per_rho: dict[str, dict[str, Any]] = {}
     inside_all = True
-    for rho in sorted(by_rho):
-        group = by_rho[rho]
-        means = {k: float(np.mean([r.raw[k] for r in group])) for k in FEATURE_NAMES}
-        sds = {k: float(np.std([r.raw[k] for r in group], ddof=1)) if len(group) > 1 else None
-               for k in FEATURE_NAMES}
-        inside = {k: bool(human[k].min() <= means[k] <= human[k].max()) for k in FEATURE_NAMES}
+    for key, stats in per_rho_statistics(ok).items():
+        inside = {k: bool(human[k].min() <= stats["mean"][k] <= human[k].max())
+                  for k in FEATURE_NAMES}
         inside_all &= all(inside.values())
-        per_rho[f"{rho:g}"] = {"n": len(group), "mean": means, "sd": sds, "inside_human_range":
-                               inside}
+        per_rho[key] = {"n": stats["n"], "mean": stats["mean"], "sd": stats["sd"],
+                        "inside_human_range": inside}
     median_a = float(np.median(values["Amplitude"])) if values["Amplitude"].size else math.nan
     human_a = float(np.median(human["Amplitude"]))
     spread = {k: float(np.mean([v["sd"][k] for v in per_rho.values() if v["sd"][k] is not None]))
