@@ -31,11 +31,13 @@ know the plant's friction, and a real Franka's joint impedance has neither. Its
 stiffness w^2 M(q) is, at the home posture, about 13 000, 27 000, 18 000, 16 000, 560,
 900 and 110 N m/rad on joints 1-7: stiffer on every joint than the joint impedance of
 libfranka's examples (600, 600, 600, 600, 250, 150, 50 N m/rad), so a real Franka run
-that way would track worse. The friction (up to 1.3 N m) and the gravity error (up to
-3.5 N m on joints 2 and 4) then leave static errors of 0.1-1 mrad, mostly on the
-weakly stiff wrist: on the example the blade stays within 0.38 mm of the plan in free
-space and 0.42 mm in the tissue (tools/realism_check.py), under the 1 mm IK
-tolerance; the one tick of delay alone costs a few micrometres (w dt = 0.13).
+that way would track worse. The gravity error (up to 3.5 N m, joints 2 and 4) leaves
+at most 0.2 mrad at rest at home (joint 4); the friction (levels up to 0.7 N m while
+moving) over the stiffness leaves 0.02-0.04 mrad on joints 1-4 and 0.8, 0.2 and
+2.7 mrad on the weakly stiff wrist, joints 5-7 (at home): on the example the blade
+stays within 0.38 mm of the plan in free space and 0.42 mm in the tissue
+(tools/realism_check.py), under the 1 mm IK tolerance; the one tick of delay alone
+moves the blade by under 5 micrometres from the ideal run (w dt = 0.13).
 """
 
 from __future__ import annotations
