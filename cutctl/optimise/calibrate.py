@@ -392,8 +392,7 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
                 **dict(settings.execute_options), "tissue_config": str(batch.tissue_config)})
             header = sweep_header(batch.rhos, batch.seeds, trial, run_trial)
             path = work / f"{batch.name}.jsonl"
-            journal = (Journal.resume(path, header) if path.exists()
-                       else Journal.create(path, header))
+            journal = Journal.open(path, header, resume=True)
             journals[batch.name] = journal
             done = {r.index for r in journal.records}
             pending += [(batch.name, task, trial) for task in make_tasks(batch.rhos, batch.seeds)

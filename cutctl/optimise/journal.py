@@ -185,6 +185,15 @@ class Journal:
         _sync(handle)
         return cls(p, handle, records)
 
+    @classmethod
+    def open(cls, path: str | os.PathLike[str], header: Mapping[str, Any],
+             resume: bool) -> Journal:
+        """:meth:`resume` the journal at ``path`` when ``resume`` and it exists, else
+        :meth:`create` it (refused if it exists)."""
+        if resume and Path(path).exists():
+            return cls.resume(path, header)
+        return cls.create(path, header)
+
     def append(self, record: JournalRecord) -> None:
         """Write one record, flush and fsync it."""
         self._write_line(record.to_json())

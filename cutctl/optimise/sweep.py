@@ -156,8 +156,7 @@ def run_sweep(rhos: Sequence[float] | np.ndarray, seeds: int, journal_path: str 
     tasks = make_tasks(rhos, seeds)
     header = sweep_header(rhos, seeds, trial_settings, trial_fn, inputs)
     path = Path(journal_path)
-    journal = (Journal.resume(path, header) if resume and path.exists()
-               else Journal.create(path, header))
+    journal = Journal.open(path, header, resume)
     with journal:
         by_index = {task.index: task for task in tasks}
         done = {r.index for r in journal.records}

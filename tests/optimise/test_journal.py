@@ -118,3 +118,18 @@ def test_no_header_is_an_error(tmp_path: Path) -> None:
     path.write_text(json.dumps(record(0).to_json()) + "\n")
     with pytest.raises(InputError, match="header"):
         load_journal(path)
+
+
+def test_open_creates_resumes_or_refuses(tmp_path: Path) -> None:
+    path = tmp_path / "j.jsonl"
+    header = make_header("sweep", {"seeds": 2})
+    with Journal.open(path, header, resume=True) as journal:  # nothing to resume: created
+        journal.append(record(0))
+    with Journal.open(path, header, resume=True) as journal:
+        assert [r.index for r in journal.records] == [0]
+        journal.append(record(1))
+    with pytest.raises(InputError, match="already exists"):
+        Journal.open(path, header, resume=False)
+    with pytest.raises(InputError):
+        Journal.open(path, make_header("sweep", {"seeds": 3}), resume=True)
+    assert [r.index for r in load_journal(path, header)[1]] == [0, 1]
