@@ -21,7 +21,8 @@ One tick k (state at t_k = k dt):
 Logging writes rows of preallocated arrays: ``mj_getState`` puts (q, qd, applied
 torque) in one call, the blade pose goes straight into its row; the plan is read
 by index (the reference part of the acceleration is precomputed). Nothing per tick
-allocates beyond the tissue model's own call and a few Python floats.
+allocates beyond the tick's ``BladeState``, the tissue model's own call and a few
+Python floats (and, for a turned phantom, three 3-vectors: tip offset, force, torque).
 
 The F/T sensor reads the force the hand exerts on the scalpel in the mount (blade
 axes) frame. The logged ``force``/``torque`` are the external load on the scalpel
