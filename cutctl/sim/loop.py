@@ -36,6 +36,13 @@ scalpel: 41 g at < 2 m/s^2, under 0.1 N.) The fed-forward torque is
 tau_ff = J_mount^T (-W_ext) with -W_ext = [R s_f + m g; R s_tau + (R c) x m g] of
 tick k-1 (``mj_applyFT`` at the mount), minus the measured joint torques' noise (lab).
 
+Two implementations of the tick: this module's Python loop (the reference), and its
+transcription in C (:mod:`cutctl.sim.fastloop`, ``cutctl/sim/_fastloop.c``), which
+:func:`simulate` runs whenever it is built and supports the tissue model (cutting,
+viscoelastic, none): the same operations in the same order, equal to rounding
+(``tests/sim/test_fastloop.py``), without the interpreter's ~60 operations and dozen
+MuJoCo binding calls a tick. The report's ``loop`` says which one ran.
+
 Per-tick cost: four clock stamps a tick split the wall time into control (steps
 1-3), tissue (step 4), mj_step (step 5) and logging (step 6 and the stamps);
 ``ExecutionRecord.part_ns`` holds each part per tick [ns]; the report's
@@ -78,7 +85,7 @@ def _phantom_rotation(scene: Scene) -> FloatArray | None:
 def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
              gains: ImpedanceGains | None = None, progress: bool = False, *,
              realism: RealismProfile = IDEAL, noise_seed: int = 0,
-             plant: Plant | None = None) -> ExecutionRecord:
+             plant: Plant | None = None, compiled: bool | None = None) -> ExecutionRecord:
     """Run the closed loop over the whole reference and log it.
 
     Args:
@@ -90,6 +97,12 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
         realism: What the plant and sensors add (default ideal: today's behaviour).
         noise_seed: Seed of the run's sensor noise and bias (lab).
         plant: The plant (default: built from ``realism``, cached per scene).
+        compiled: Run the ticks in C (:mod:`cutctl.sim.fastloop`): True requires it,
+            False runs this module's Python loop, None (default) uses C when it is built
+            and supports the tissue model.
+
+    Raises:
+        RuntimeError: ``compiled`` is True and the compiled loop cannot run this case.
     """
     gains = gains or ImpedanceGains()
     plant = plant or plant_for(scene, realism)
@@ -180,87 +193,116 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     tissue_wrench = tissue.wrench
     stamp_control, stamp_tissue, stamp_step, stamp_log = stamps
     clock = time.perf_counter_ns
+    from cutctl.sim import fastloop
+
+    use_c = fastloop.available() and fastloop.supports(model, tissue)
+    if compiled and not use_c:
+        raise RuntimeError("the compiled loop is not built or does not support this "
+                           f"case (tissue {type(tissue).__name__}, nq {model.nq}, "
+                           f"nv {model.nv}, nu {model.nu})")
+    use_c = use_c if compiled is None else bool(compiled)
     bar = _progress_bar(n, progress)
     wall_start = time.perf_counter()
     cpu_start = time.process_time()
     get_state(model, data, log_state[0], STATE_LOGGED)
-
-    for k in range(n):
-        stamp_control[k] = clock()
-        # 1. Kinematics and dynamics at (q_k, qd_k).
-        step1(model, data)
-        # 2. The blade in the phantom frame for the tissue model.
-        object_velocity(model, data, obj_site, site, velocity6, 0)
-        if phantom_rotation is None:
-            position = subtract(tip, phantom_origin, out=log_position[k])
-            blade = BladeState(k * dt, position, blade_rotation, linear, angular)
-        else:
-            dot(tip - phantom_origin, phantom_rotation, out=blade_position)  # R^T (p - o)
-            dot(phantom_rotation.T, blade_rotation, out=blade_frame)
-            dot(linear, phantom_rotation, out=blade_linear)
-            dot(angular, phantom_rotation, out=blade_angular)
-            log_position[k] = blade_position
-            blade = BladeState(k * dt, blade_position, blade_frame, blade_linear,
-                               blade_angular)
-        # 3. The command (it does not depend on this tick's tissue wrench).
-        state = log_state[k]
-        if separate:
-            set_state(control_model, control_data, state, STATE_LOGGED)
-            step1(control_model, control_data)  # the URDF's M, bias, passive at the state
-        compute(state, impedance, control_data, reference_acceleration[k], command)
-        if feed_load:  # + J_mount^T (-W_ext) of the last reading
-            apply_ft(model, data, load_neg_force, load_neg_torque, mount_position, body,
-                     command)
-            if joint_noise is not None:
-                command -= joint_noise[k]
-        if delay:  # the motors get tau_{k-1}; tau_k waits in the other buffer
-            ctrl[:] = previous
-            previous, command = command, previous
-        if friction is not None:
-            friction.opposing(qvel, qfrc_applied)
-        stamp_tissue[k] = clock()
-        # 4. The tissue's wrench on the scalpel (world frame, at its CoM).
-        wrench = tissue_wrench(blade, dt)
-        fx, fy, fz = wrench.force.tolist()
-        log_tissue[k] = (fx, fy, fz, wrench.in_tissue)
-        if phantom_rotation is None:
-            mx, my, mz = wrench.torque.tolist()
-        else:  # to the world frame
-            fx, fy, fz = (phantom_rotation @ wrench.force).tolist()
-            mx, my, mz = (phantom_rotation @ wrench.torque).tolist()
-        # At the CoM: the torque about the tip plus (tip - com) x f, in Python floats.
-        tx, ty, tz = tip.tolist()
-        cx, cy, cz = com.tolist()
-        lx, ly, lz = tx - cx, ty - cy, tz - cz
-        xfrc_body[:] = (fx, fy, fz, mx + (ly * fz - lz * fy), my + (lz * fx - lx * fz),
-                        mz + (lx * fy - ly * fx))
-        stamp_step[k] = clock()
-        step2(model, data)  # 5. accelerations, sensors, integration
-        stamp_log[k] = clock()
-        # 6. The sensors were evaluated at t_k inside mj_step2, before integrating; the
-        # kinematics (site frames) are still those of t_k.
-        if ft_error is not None:
-            subtract(sensor, ft_error[k], out=measured)  # s - e: the error of -W_ext
-            reading = measured
-        else:
-            reading = sensor
-        log_sensor[k] = reading
-        if feed_load:  # -W_ext = R (s + G R^T m g), force and torque rows at once
-            if weight_along_z:  # R^T m g = m g_z (row z of R): one product
-                dot(compensation_z, mount_row_z, out=compensated)
+    if use_c:
+        friction_table = (None if friction is None else np.stack(
+            [friction.phi3, friction.half_phi2, friction.minus_half_phi1,
+             np.broadcast_to(friction.constant, (model.nv,))]).astype(np.float64))
+        stamp_table = np.empty((4, n), dtype=np.int64)
+        end = fastloop.run(
+            model=model, data=data, control_model=control_model, control_data=control_data,
+            separate=separate, state_sig=int(STATE_LOGGED), site=site, body=body,
+            mount=mount, force_sensor_adr=fa, dt=dt, stiffness=controller.stiffness,
+            damping=controller.damping,
+            reference_acceleration=np.ascontiguousarray(reference_acceleration,
+                                                        dtype=np.float64),
+            joint_noise=joint_noise, ft_error=ft_error, friction=friction_table,
+            phantom_origin=phantom_origin, phantom_rotation=phantom_rotation,
+            compensation=np.ascontiguousarray(compensation),
+            compensation_z=np.ascontiguousarray(compensation_z), weight=weight,
+            weight_along_z=weight_along_z, feed_load=feed_load, delay=delay,
+            previous=previous, command=command, tissue=tissue, log_state=log_state,
+            log_position=log_position, log_quat=log_quat, log_sensor=log_sensor,
+            log_tissue=log_tissue, stamps=stamp_table, bar=bar)
+    else:  # the reference implementation, tick by tick in Python
+        for k in range(n):
+            stamp_control[k] = clock()
+            # 1. Kinematics and dynamics at (q_k, qd_k).
+            step1(model, data)
+            # 2. The blade in the phantom frame for the tissue model.
+            object_velocity(model, data, obj_site, site, velocity6, 0)
+            if phantom_rotation is None:
+                position = subtract(tip, phantom_origin, out=log_position[k])
+                blade = BladeState(k * dt, position, blade_rotation, linear, angular)
             else:
-                dot(weight, mount_rotation, out=weight_local)  # R^T m g
-                dot(compensation, weight_local, out=compensated)
-            compensated += reading
-            dot(compensated_rows, mount_rotation_t, out=load_neg_rows)
-        if phantom_rotation is None:
-            mat2quat(log_quat[k], blade_xmat)
-        else:
-            mat2quat(log_quat[k], blade_frame.ravel())
-        get_state(model, data, log_state[k + 1], STATE_LOGGED)
-        if bar is not None and k % 500 == 0:
-            bar.update(min(500, n - k))
-    end = clock()
+                dot(tip - phantom_origin, phantom_rotation, out=blade_position)  # R^T (p - o)
+                dot(phantom_rotation.T, blade_rotation, out=blade_frame)
+                dot(linear, phantom_rotation, out=blade_linear)
+                dot(angular, phantom_rotation, out=blade_angular)
+                log_position[k] = blade_position
+                blade = BladeState(k * dt, blade_position, blade_frame, blade_linear,
+                                   blade_angular)
+            # 3. The command (it does not depend on this tick's tissue wrench).
+            state = log_state[k]
+            if separate:
+                set_state(control_model, control_data, state, STATE_LOGGED)
+                step1(control_model, control_data)  # the URDF's M, bias, passive at the state
+            compute(state, impedance, control_data, reference_acceleration[k], command)
+            if feed_load:  # + J_mount^T (-W_ext) of the last reading
+                apply_ft(model, data, load_neg_force, load_neg_torque, mount_position, body,
+                         command)
+                if joint_noise is not None:
+                    command -= joint_noise[k]
+            if delay:  # the motors get tau_{k-1}; tau_k waits in the other buffer
+                ctrl[:] = previous
+                previous, command = command, previous
+            if friction is not None:
+                friction.opposing(qvel, qfrc_applied)
+            stamp_tissue[k] = clock()
+            # 4. The tissue's wrench on the scalpel (world frame, at its CoM).
+            wrench = tissue_wrench(blade, dt)
+            fx, fy, fz = wrench.force.tolist()
+            log_tissue[k] = (fx, fy, fz, wrench.in_tissue)
+            if phantom_rotation is None:
+                mx, my, mz = wrench.torque.tolist()
+            else:  # to the world frame
+                fx, fy, fz = (phantom_rotation @ wrench.force).tolist()
+                mx, my, mz = (phantom_rotation @ wrench.torque).tolist()
+            # At the CoM: the torque about the tip plus (tip - com) x f, in Python floats.
+            tx, ty, tz = tip.tolist()
+            cx, cy, cz = com.tolist()
+            lx, ly, lz = tx - cx, ty - cy, tz - cz
+            xfrc_body[:] = (fx, fy, fz, mx + (ly * fz - lz * fy), my + (lz * fx - lx * fz),
+                            mz + (lx * fy - ly * fx))
+            stamp_step[k] = clock()
+            step2(model, data)  # 5. accelerations, sensors, integration
+            stamp_log[k] = clock()
+            # 6. The sensors were evaluated at t_k inside mj_step2, before integrating; the
+            # kinematics (site frames) are still those of t_k.
+            if ft_error is not None:
+                subtract(sensor, ft_error[k], out=measured)  # s - e: the error of -W_ext
+                reading = measured
+            else:
+                reading = sensor
+            log_sensor[k] = reading
+            if feed_load:  # -W_ext = R (s + G R^T m g), force and torque rows at once
+                if weight_along_z:  # R^T m g = m g_z (row z of R): one product
+                    dot(compensation_z, mount_row_z, out=compensated)
+                else:
+                    dot(weight, mount_rotation, out=weight_local)  # R^T m g
+                    dot(compensation, weight_local, out=compensated)
+                compensated += reading
+                dot(compensated_rows, mount_rotation_t, out=load_neg_rows)
+            if phantom_rotation is None:
+                mat2quat(log_quat[k], blade_xmat)
+            else:
+                mat2quat(log_quat[k], blade_frame.ravel())
+            get_state(model, data, log_state[k + 1], STATE_LOGGED)
+            if bar is not None and k % 500 == 0:
+                bar.update(min(500, n - k))
+        end = clock()
+        stamp_table = np.stack([np.frombuffer(column, dtype=np.int64) for column in stamps])
     wall_s = time.perf_counter() - wall_start
     cpu_s = time.process_time() - cpu_start
     if bar is not None:
@@ -270,7 +312,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     saturated = controller.saturated(tau)
     if saturated:
         np.clip(tau, -controller.tau_max, controller.tau_max, out=tau)  # what the motors gave
-    start = np.stack([np.frombuffer(column, dtype=np.int64) for column in stamps])  # (4, n)
+    start = stamp_table  # (4, n) clock [ns] at each part's start
     ends = np.append(start[0, 1:], end)  # logging of tick k runs until tick k+1 starts
     part_ns = {"control": start[1] - start[0], "tissue": start[2] - start[1],
                "mj_step": start[3] - start[2], "logging": ends - start[3]}
@@ -287,7 +329,7 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
                            tau_initial=tau_initial, torque_saturated=saturated, wall_s=wall_s,
                            part_ns=part_ns, extra={"tissue_force": contiguous(log_tissue[:, :3])},
                            report={"realism": {**realism.to_json(), **drawn},
-                                   "loop_cpu_s": cpu_s})
+                                   "loop_cpu_s": cpu_s, "loop": "c" if use_c else "python"})
 
 
 def _blade_rotations(quaternion: FloatArray, phantom_rotation: FloatArray | None
