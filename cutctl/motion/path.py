@@ -5,7 +5,9 @@ Two kinds of path, evaluated the same way (:class:`PathSample`):
 * :class:`SplinePath` through the samples of a :class:`~cutctl.trajectory.Trajectory`,
   parameterised by the trajectory's own time, s = t [s], so that ds/dt = 1
   reproduces its nominal timing. Position: C2 cubic spline (not-a-knot).
-  Orientation: scipy ``RotationSpline`` (continuous angular rate and acceleration).
+  Orientation: cubic in the rotation vector per interval with continuous angular rate
+  and acceleration (the construction of scipy's ``RotationSpline``). Both are the numpy
+  splines of :mod:`cutctl.motion.splines` (no ``scipy.interpolate`` at start-up).
 * :class:`LinearPath`, a straight segment between two poses for approach and
   retract, s = u ∈ [0, 1]: p(u) = p0 + u (p1 − p0), R(u) = exp(u [θk]×) R0
   (slerp, rotating about a fixed axis of the phantom frame).
@@ -24,14 +26,14 @@ from __future__ import annotations
 from typing import NamedTuple, Protocol
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial.transform import Rotation, RotationSpline
+from scipy.spatial.transform import Rotation
 
 from cutctl.errors import InputError
+from cutctl.motion.splines import RotationCubic, not_a_knot_spline
 from cutctl.spatial import FloatArray
 from cutctl.trajectory import Trajectory
 
-# Step of the central difference giving d²w/ds² of a RotationSpline [s].
+# Step of the central difference giving d²w/ds² of the rotation spline [s].
 _ROTATION_JERK_STEP = 1e-5
 
 
@@ -88,13 +90,10 @@ class SplinePath:
         if t.ndim != 1 or t.shape[0] < 2 or not np.all(np.diff(t) > 0.0):
             raise InputError("SplinePath: t must be (N,) strictly increasing with N >= 2")
         self._t = t
-        self._position = CubicSpline(t, np.asarray(position, dtype=np.float64), axis=0)
-        self._dp = self._position.derivative(1)
-        self._d2p = self._position.derivative(2)
-        self._d3p = self._position.derivative(3)
+        self._position = not_a_knot_spline(t, np.asarray(position, dtype=np.float64))
         rotations = Rotation.from_quat(np.asarray(quaternion, dtype=np.float64),
                                        scalar_first=True)
-        self._rotation = RotationSpline(t, rotations)
+        self._rotation = RotationCubic(t, rotations)
 
     @classmethod
     def from_trajectory(cls, trajectory: Trajectory) -> SplinePath:
@@ -124,28 +123,28 @@ class SplinePath:
             order: 2, or 3 for the third derivatives as well.
         """
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, self.s_end)
-        rotation = self._rotation(s)
+        # Body-frame angular rate [rad/s] and acceleration [rad/s^2].
+        rotation, omega_body, domega_body = self._rotation.evaluate(s)
         matrices = rotation.as_matrix()
-        omega_body = np.atleast_2d(self._rotation(s, 1))  # [rad/s] body frame
-        domega_body = np.atleast_2d(self._rotation(s, 2))  # [rad/s^2] body frame
+        position = self._position.derivatives(s, 3 if order >= 3 else 2)
         zeros = np.zeros((s.shape[0], 3))
         d3p = zeros
         d2omega = zeros
         if order >= 3:
-            d3p = self._d3p(s)
+            d3p = position[3]
             s_hi = np.minimum(s + _ROTATION_JERK_STEP, self.s_end)
             s_lo = np.maximum(s - _ROTATION_JERK_STEP, 0.0)
-            d2omega_body = ((np.atleast_2d(self._rotation(s_hi, 2))
-                             - np.atleast_2d(self._rotation(s_lo, 2)))
+            d2omega_body = ((self._rotation.angular_acceleration(s_hi)
+                             - self._rotation.angular_acceleration(s_lo))
                             / (s_hi - s_lo)[:, None])
             d2omega = np.einsum("nij,nj->ni", matrices,
                                 d2omega_body + np.cross(omega_body, domega_body))
         return PathSample(
             s=s,
-            position=self._position(s),
+            position=position[0],
             quaternion=rotation.as_quat(scalar_first=True),
-            dp_ds=self._dp(s),
-            d2p_ds2=self._d2p(s),
+            dp_ds=position[1],
+            d2p_ds2=position[2],
             d3p_ds3=d3p,
             omega_s=np.einsum("nij,nj->ni", matrices, omega_body),
             domega_ds=np.einsum("nij,nj->ni", matrices, domega_body),

@@ -22,10 +22,6 @@ from cutctl.trajectory import Trajectory, load_trajectory, save_trajectory
 HEAVY = ("scipy.optimize", "sklearn", "hmmlearn", "ray", "mink", "matplotlib")
 # The simulation chain: none of it is needed to print a command's help.
 CHAIN = ("numpy", "scipy", "mujoco", "pinocchio", "ruckig")
-# `execute` still loads scipy.optimize through scipy.interpolate (every scipy.interpolate
-# import does): cutctl.motion.path builds its position spline with CubicSpline and its
-# orientation spline with RotationSpline, which evaluates a scipy.interpolate.PPoly.
-EXECUTE_KNOWN = {"scipy.optimize": "scipy.interpolate"}
 
 _PROBE = """
 import json, sys
@@ -75,7 +71,8 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
     assert code == 0
     assert (tmp_path / "run" / "log.npz").is_file()
     assert loaded(modules, "cutctl.sim") and loaded(modules, "pinocchio")  # it did execute
-    unexpected = [p for p in HEAVY if loaded(modules, p)
-                  and not (p in EXECUTE_KNOWN and loaded(modules, EXECUTE_KNOWN[p]))]
-    assert unexpected == []
+    assert [p for p in HEAVY if loaded(modules, p)] == []
+    # The path splines are numpy (cutctl.motion.splines): scipy.interpolate, which
+    # imports scipy.optimize, is not loaded either.
+    assert not loaded(modules, "scipy.interpolate")
     assert not loaded(modules, "cutctl.render") and not loaded(modules, "cutctl.forces")
