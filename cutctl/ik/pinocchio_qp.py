@@ -34,13 +34,18 @@ next tick (twist V*_{k+1}):
   Solved in closed form: H is symmetric positive definite, so its Cholesky solve
   (LAPACK ``dposv``, in place) gives the unconstrained minimiser H⁻¹ rhs, and that is
   the QP's solution whenever it lies in the box, which it does at almost every tick of
-  a trajectory that stays clear of the limits (checked through the slacks
-  ``[Δq − g_lim (q_min + m − q), Δq + s qd_max dt, …] ≥ 0``, one matrix product). Only
+  a trajectory that stays clear of the limits. Where every joint is at least
+  s qd_max dt / g_lim from its margin-reduced limits the box is exactly ±s qd_max dt, and
+  a running lower bound of that clearance (lowered by max |Δq_i| per step, recomputed
+  exactly only when it runs out) lets ``|Δq_i| ≤ min s qd_max dt`` decide without a
+  vector operation; otherwise the slacks
+  ``[Δq − g_lim (q_min + m − q), Δq + s qd_max dt, …] ≥ 0`` (one matrix product) do. Only
   when a bound would be violated is the box QP handed to the active-set solver (daqp,
   or OSQP + polish), posed in joint velocities v = Δq/dt (better scaled for their
   absolute tolerances; same minimiser). Everything else is one preallocated vector
   z = [δ, q, 1, Δq] and constant matrices, so that the right-hand side and the slacks
-  are one product each, and no array is allocated per tick but the returned q.
+  are one product each; the arrays allocated per tick are only Pinocchio's Jacobian,
+  R*_k R_kᵀ, its log and the returned q.
 
   The posture is a low-weight cost rather than a null-space projection: in the 1-D
   null space of J only it and the damping act (so it sets the self-motion with the
@@ -68,6 +73,16 @@ from cutctl.spatial import FloatArray
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NV = 7
+# The hot path's callables, bound once (a module attribute lookup per call otherwise).
+_frame_jacobian = pin.computeFrameJacobian
+_log3 = pin.log3
+_subtract = np.subtract
+_multiply = np.multiply
+# The clearance bound (see PinocchioQPBackend.step) must exceed this [rad] for the box to
+# be taken as ±m without the exact check; each accepted step lowers it by its largest
+# |Δq_i| plus this allowance for the rounding of q + Δq [rad].
+_CLEARANCE_TOLERANCE = 1e-12
+_ROUNDING_ALLOWANCE = 1e-15
 
 
 class _OsqpBoxQP:
@@ -176,6 +191,7 @@ class PinocchioQPBackend:
         self._uniform_cost = s.position_cost == s.orientation_cost
         self._scale = 1.0 / s.position_cost**2 if self._uniform_cost else 1.0
         self._cost2 = np.array([s.position_cost**2] * 3 + [s.orientation_cost**2] * 3)
+        self._cost2_column = self._cost2[:, None]
         self._diag_base = self._scale * (s.posture_cost**2 + s.damping)
         self._lm = self._scale * s.lm_damping
         self._no_rows = np.zeros((0, _NV))
@@ -184,8 +200,8 @@ class PinocchioQPBackend:
         self.fallbacks = 0
         # One vector z = [δ (6), q (7), 1, Δq (7)] holds the step's unknowns and inputs, so
         # that the right-hand side and the bound slacks are one matrix product each:
-        #   rhs   = G z[:14] = Jᵀ C² δ + b (q_post − q)             [rad]
-        #   slack = A z[6:]  = [Δq − l, Δq + m, u − Δq, m − Δq] ≥ 0  [rad]
+        #   rhs   = Gᵀ z[:14] = Jᵀ C² δ + b (q_post − q)            [rad]
+        #   slack = A z[6:]   = [Δq − l, Δq + m, u − Δq, m − Δq] ≥ 0  [rad]
         # with l, u = g (q_low/high − q) the limit-gain bounds and m = s qd_max dt.
         self._z = np.zeros(21)
         self._delta = self._z[:6]  # δ [m, rad]
@@ -194,8 +210,10 @@ class PinocchioQPBackend:
         self._step = self._z[14:]  # Δq [rad] of the last step
         self._rhs_input = self._z[:14]
         self._slack_input = self._z[6:]
-        self._rhs_matrix = np.zeros((_NV, 14))  # G; its first 6 columns are Jᵀ C² per tick
-        self._jt_w = self._rhs_matrix[:, :6]
+        # G = [C² J; −b I; b q_postᵀ] (14×7, C order): its first 6 rows are C² J per tick,
+        # one contiguous copy of Pinocchio's (C-order) Jacobian, and H = (C² J)ᵀ J.
+        self._rhs_matrix_t = np.zeros((14, _NV))
+        self._jac_rows = self._rhs_matrix_t[:6]
         self._slack_matrix = np.zeros((4 * _NV, 15))  # A (see _set_dt)
         self._slack = np.zeros(4 * _NV)
         # Twist stack [V*_a, V*_b, e]: δ = (V*_k + V*_{k+1}) dt/2 + K e is one product with
@@ -210,9 +228,13 @@ class PinocchioQPBackend:
         self._hessian = np.zeros((_NV, _NV))
         self._hessian_diagonal = self._hessian.reshape(-1)[:: _NV + 1]  # view
         self._hessian_f = self._hessian.T  # the same (symmetric) matrix, Fortran order
+        self._shift = np.zeros(())  # c_post² + λ + μ: a 0-d array adds faster than a float
         self._jacobian = np.zeros((6, _NV))
         self._mu = 0.0
         self._dt = -1.0
+        # A lower bound of the distance of q to the band where the position bounds can
+        # bind [rad] (see step); negative = unknown, the exact check runs.
+        self._clearance = -1.0
         # The current tick's target: references to the caller's arrays (not copied), which
         # must stay unchanged until the next step.
         self._p_ref: FloatArray = np.zeros(3)  # [m]
@@ -251,58 +273,89 @@ class PinocchioQPBackend:
             current[:3] = target.linear_velocity
             current[3:] = target.angular_velocity
         self._step[:] = 0.0
+        self._clearance = -1.0
 
     def step(self, target_next: PoseTarget, dt: float) -> FloatArray:
         """One tick of ``dt`` [s] towards ``target_next``; returns q (7,) [rad]."""
         if dt != self._dt:
             self._set_dt(dt)
+        position, rotation, linear_velocity, angular_velocity = target_next
         q = self._q
-        jac = pin.computeFrameJacobian(self._model, self._data, q, self._frame_id, _LWA)
+        jac = _frame_jacobian(self._model, self._data, q, self._frame_id, _LWA)
         # e = [p*_k − p_k, log3(R*_k R_kᵀ)]  [m, rad]
-        np.subtract(self._p_ref, self._p_view, out=self._err_p)
-        self._err_r[:] = pin.log3(self._rot_ref.dot(self._rot_view_t))
+        _subtract(self._p_ref, self._p_view, self._err_p)
+        self._err_r[:] = _log3(self._rot_ref.dot(self._rot_view_t))
         # δ = V dt = (V*_k + V*_{k+1}) dt / 2 + K e  [m, rad]
         next_v, next_w = self._twist_rows[self._next]
-        next_v[:] = target_next.linear_velocity
-        next_w[:] = target_next.angular_velocity
+        next_v[:] = linear_velocity
+        next_w[:] = angular_velocity
         self._next ^= 1  # V*_{k+1} is the current twist of the next tick
-        delta = np.dot(self._weights, self._stack, out=self._delta)
+        delta = self._weights.dot(self._stack, out=self._delta)
         # H = Jᵀ C² J + (c_post² + λ + μ) I, μ = lm ‖C δ‖²  (divided by c_pos² when
         # the costs are uniform: same minimiser).
-        hessian = self._hessian
+        jac_rows = self._jac_rows
         if self._uniform_cost:
-            self._jt_w[:] = jac.T
+            jac_rows[:] = jac
             mu = self._lm * delta.dot(delta)
         else:
-            np.multiply(jac.T, self._cost2, out=self._jt_w)
+            _multiply(jac, self._cost2_column, jac_rows)
             mu = self._lm * delta.dot(self._cost2 * delta)
-        np.dot(self._jt_w, jac, out=hessian)
-        self._hessian_diagonal += self._diag_base + mu
+        jac_rows.T.dot(jac, out=self._hessian)
+        shift = self._shift
+        shift[()] = self._diag_base + mu
+        diagonal = self._hessian_diagonal
+        diagonal += shift
         # Δq = H⁻¹ rhs, the unconstrained minimiser, by Cholesky in place (H is symmetric
-        # positive definite). It is the QP's solution whenever it lies in the box, the
-        # usual case; otherwise a bound is active and the QP solver takes the tick.
-        displacement = np.dot(self._rhs_matrix, self._rhs_input, out=self._step)
-        _, _, info = _dposv(self._hessian_f, displacement, overwrite_a=True, overwrite_b=True)
+        # positive definite). Positional flags (lower=0, overwrite_a=1, overwrite_b=1):
+        # f2py's keyword parsing costs more than the factorisation.
+        displacement = self._rhs_matrix_t.T.dot(self._rhs_input, out=self._step)
+        _, _, info = _dposv(self._hessian_f, displacement, 0, 1, 1)
+        # It is the QP's solution if it lies in the box, the usual case. Where every joint
+        # is at least m/g from its (margin-reduced) limits, the box is exactly ±m; the
+        # clearance bound says so without a vector operation (an accepted step moves each
+        # joint by at most max |Δq_i|, so the bound drops by that), and then |Δq_i| ≤ min m
+        # suffices. Otherwise the exact slacks decide, and the QP solver takes the tick if
+        # a bound is active.
+        values = displacement.tolist()
+        largest, smallest = max(values), min(values)
+        bound = self._step_bound
+        if (info == 0 and self._clearance > _CLEARANCE_TOLERANCE and largest <= bound
+                and smallest >= -bound):
+            self._clearance -= max(largest, -smallest) + _ROUNDING_ALLOWANCE
+            q += displacement
+        else:
+            self._checked_step(jac, mu, info)
+        # The next tick's target becomes the current one.
+        self._p_ref = position
+        self._rot_ref = rotation
+        return q.copy()
+
+    # ------------------------------------------------------------------ internals
+    def _checked_step(self, jac: FloatArray, mu: float, info: int) -> None:
+        """Take the step in ``self._step`` if the exact slacks say it is inside the box,
+        else the QP solver's; then q += Δq and the exact clearance of the new q."""
         np.dot(self._slack_matrix, self._slack_input, out=self._slack)
         if info != 0 or min(self._slack.tolist()) < 0.0:
             self._jacobian, self._mu = jac, mu
             self._step[:] = self._solve_box_qp()
-        q += self._step
-        # The next tick's target becomes the current one.
-        self._p_ref = target_next.position
-        self._rot_ref = target_next.rotation
-        return q.copy()
+        self._q += self._step
+        self._clearance = self._exact_clearance()
 
-    # ------------------------------------------------------------------ internals
+    def _exact_clearance(self) -> float:
+        """min over joints of the distance of q to the band within m/g of the
+        margin-reduced limits [rad] (≤ 0 inside it, where a position bound may bind)."""
+        q = self._q
+        return min(min((q - self._band_low).tolist()), min((self._band_high - q).tolist()))
+
     def _solve_box_qp(self) -> FloatArray:
         """This tick's box QP by daqp (or OSQP), posed in joint velocities [rad/s] (better
         scaled for the solvers' absolute tolerances); returns Δq [rad], inside the box."""
         self.fallbacks += 1
         dt = self._dt
         # H again (the Cholesky factor overwrote it), f = −rhs / dt, and the box.
-        hessian = np.dot(self._jt_w, self._jacobian)
+        hessian = self._jac_rows.T.dot(self._jacobian)
         hessian.reshape(-1)[:: _NV + 1] += self._diag_base + self._mu
-        gradient = self._rhs_matrix.dot(self._rhs_input) / -dt
+        gradient = self._rhs_matrix_t.T.dot(self._rhs_input) / -dt
         q = self._q
         lower = np.clip(self.settings.limit_gain * (self._q_low - q), self._step_min,
                         self._step_max) / dt
@@ -327,11 +380,16 @@ class PinocchioQPBackend:
         self._weights[:] = (0.5 * dt, 0.5 * dt, s.feedback_gain)
         self._step_max = self._qd_max * dt  # m [rad]
         self._step_min = -self._step_max
-        # G: [Jᵀ C² (set per tick) | −b I | b q_post], b = c_post² g_post (scaled).
+        self._step_bound = float(self._step_max.min())  # min m [rad]
+        # Where q_low + m/g ≤ q ≤ q_high − m/g, the box is exactly ±m (see step).
+        self._band_low = self._q_low + self._step_max / s.limit_gain  # [rad]
+        self._band_high = self._q_high - self._step_max / s.limit_gain  # [rad]
+        self._clearance = -1.0
+        # G = [C² J (set per tick); −b I; b q_postᵀ], b = c_post² g_post (scaled).
         posture_rate = self._scale * s.posture_cost**2 * s.posture_gain  # b
         identity = np.eye(_NV)
-        self._rhs_matrix[:, 6:13] = -posture_rate * identity
-        self._rhs_matrix[:, 13] = posture_rate * self._q_posture
+        self._rhs_matrix_t[6:13] = -posture_rate * identity
+        self._rhs_matrix_t[13] = posture_rate * self._q_posture
         # A on [q, 1, Δq]: Δq − g (q_low − q), Δq + m, g (q_high − q) − Δq, m − Δq.
         g = s.limit_gain
         a = self._slack_matrix

@@ -80,3 +80,38 @@ def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
         assert solver_calls == 0  # every minimiser inside the box
     else:
         assert solver_calls > 0  # the box is active
+
+
+@pytest.mark.parametrize("upper", [True, False])
+def test_steps_across_the_limit_band_match_the_box_qp(panda: PandaModel, upper: bool) -> None:
+    """A pose stream that drives joint 4 at 1 rad/s from 0.25 rad inside its range into
+    its limit: every step, before, across and inside the band within m/g of the limit
+    (where the step's clearance bound no longer vouches for the box ±m), equals the box
+    QP's minimiser, and the clearance bound never exceeds the exact clearance."""
+    settings = IKSettings()
+    dt = 1e-3
+    joint = 3
+    q0 = panda.q_home.copy()
+    margin_limit = (panda.limits.q_max[joint] - settings.joint_margin if upper
+                    else panda.limits.q_min[joint] + settings.joint_margin)
+    direction = 1.0 if upper else -1.0
+    q0[joint] = margin_limit - direction * 0.25
+    targets = []
+    for k in range(400):
+        qk = q0.copy()
+        qk[joint] += direction * 1e-3 * k  # [rad]; past the limit from tick 250
+        pose = panda.blade_pose_world(qk)
+        targets.append(PoseTarget.static(pose.translation, pose.rotation))
+    backend = PinocchioQPBackend(panda, settings)
+    backend.reset(q0, targets[0])
+    band_steps = 0
+    for k in range(1, len(targets)):
+        q = backend.q
+        step = backend.step(targets[k], dt) - q
+        expected = reference_step(panda, settings, q, targets[k - 1], targets[k], dt)
+        np.testing.assert_allclose(step, expected, rtol=0.0, atol=1e-10)
+        assert backend._clearance <= backend._exact_clearance() + 1e-15
+        band_steps += backend._exact_clearance() < 0.0
+    assert band_steps > 50  # the band was entered, and the limit gain held the joint
+    assert backend.fallbacks > 0
+    assert abs(backend.q[joint] - margin_limit) < 0.05
