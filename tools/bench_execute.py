@@ -159,8 +159,27 @@ def bench_execute(api: dict[str, Any], trajectory_path: Path, repeats: int) -> N
     print(f"  stages [s]: plan {med['plan_s']:.3f}, IK {med['ik_s']:.3f}, "
           f"simulation {med['sim_s']:.3f}, outputs+plots {med['outputs_s']:.3f}, "
           f"total {med['total_s']:.3f}")
+    loop = result.report.get("execution", {}).get("loop", "python")
     print(f"  real-time factor: simulation loop x{med['rtf_loop']:.1f} (target >= 60), "
-          f"whole in-process execute x{med['rtf_total']:.1f}")
+          f"whole in-process execute x{med['rtf_total']:.1f}; the tick ran in {loop}")
+    if loop == "c":  # the same execution through the Python reference loop, in turn
+        python_rows = []
+        for _ in range(repeats):
+            os.environ["CUTCTL_LOOP"] = "python"
+            try:
+                reference = api["execute_trajectory"](trajectory, api["ExecuteOptions"](),
+                                                      panda=panda, scene=scene)
+            finally:
+                del os.environ["CUTCTL_LOOP"]
+            python_timing = reference.report["timing"]
+            python_rows.append({"rtf": python_timing["realtime_factor"],
+                                **python_timing["loop_us_per_tick"]})
+        py = {key: float(np.median([r[key] for r in python_rows])) for key in python_rows[0]}
+        loop_parts = [p[5:] for p in parts if p != "loop:timing (plan)"]
+        print("  the Python reference loop, same run: per tick [us] "
+              + ", ".join(f"{p} {py[p]:.2f}" for p in loop_parts)
+              + f"; sum {sum(py[p] for p in loop_parts):.2f}; x{py['rtf']:.1f} real time; "
+              f"C / Python speed {med['rtf_loop'] / py['rtf']:.1f}x")
 
 
 def _run_process(command: list[str], cwd: Path) -> tuple[float, float, int]:
