@@ -193,7 +193,8 @@ class PinocchioQPBackend:
         self._cost2 = np.array([s.position_cost**2] * 3 + [s.orientation_cost**2] * 3)
         self._cost2_column = self._cost2[:, None]
         self._diag_base = self._scale * (s.posture_cost**2 + s.damping)
-        self._lm = self._scale * s.lm_damping
+        # μ = lm ‖C δ‖² = lm c_pos² ‖δ‖² with uniform costs, so lm itself after the scaling.
+        self._lm = s.lm_damping
         self._no_rows = np.zeros((0, _NV))
         self._sense = np.zeros(_NV, dtype=np.int32)
         self._osqp = _OsqpBoxQP() if self.solver == "osqp" else None
