@@ -42,10 +42,13 @@ next tick (twist V*_{k+1}):
   ``[Δq − g_lim (q_min + m − q), Δq + s qd_max dt, …] ≥ 0`` (one matrix product) do. Only
   when a bound would be violated is the box QP handed to the active-set solver (daqp,
   or OSQP + polish), posed in joint velocities v = Δq/dt (better scaled for their
-  absolute tolerances; same minimiser). Everything else is one preallocated vector
-  z = [δ, q, 1, Δq] and constant matrices, so that the right-hand side and the slacks
-  are one product each; the arrays allocated per tick are only Pinocchio's Jacobian,
-  R*_k R_kᵀ, its log and the returned q.
+  absolute tolerances; same minimiser). The numpy calls per tick are the cost (about
+  0.5 µs each, more than their arithmetic), so each quantity is one call on
+  preallocated arrays: δ and the posture term are one product of the weights with a
+  stack of [twists, error, q, q_post]; H and rhs are one product M M[:7]ᵀ whose
+  result LAPACK solves in place (see ``PinocchioQPBackend.__init__``). The arrays
+  allocated per tick are only Pinocchio's Jacobian, R*_k R_kᵀ, its log and the
+  returned q.
 
   The posture is a low-weight cost rather than a null-space projection: in the 1-D
   null space of J only it and the damping act (so it sets the self-motion with the
@@ -190,47 +193,52 @@ class PinocchioQPBackend:
         # (same minimiser), which saves weighting the Jacobian.
         self._uniform_cost = s.position_cost == s.orientation_cost
         self._scale = 1.0 / s.position_cost**2 if self._uniform_cost else 1.0
-        self._cost2 = np.array([s.position_cost**2] * 3 + [s.orientation_cost**2] * 3)
-        self._cost2_column = self._cost2[:, None]
-        self._diag_base = self._scale * (s.posture_cost**2 + s.damping)
+        self._cost = np.array([s.position_cost] * 3 + [s.orientation_cost] * 3)  # C
+        self._posture_cost = np.sqrt(self._scale) * s.posture_cost  # c (scaled)
+        self._damping = self._scale * s.damping  # λ (scaled)
         # μ = lm ‖C δ‖² = lm c_pos² ‖δ‖² with uniform costs, so lm itself after the scaling.
         self._lm = s.lm_damping
         self._no_rows = np.zeros((0, _NV))
         self._sense = np.zeros(_NV, dtype=np.int32)
         self._osqp = _OsqpBoxQP() if self.solver == "osqp" else None
         self.fallbacks = 0
-        # One vector z = [δ (6), q (7), 1, Δq (7)] holds the step's unknowns and inputs, so
-        # that the right-hand side and the bound slacks are one matrix product each:
-        #   rhs   = Gᵀ z[:14] = Jᵀ C² δ + b (q_post − q)            [rad]
-        #   slack = A z[6:]   = [Δq − l, Δq + m, u − Δq, m − Δq] ≥ 0  [rad]
-        # with l, u = g (q_low/high − q) the limit-gain bounds and m = s qd_max dt.
-        self._z = np.zeros(21)
-        self._delta = self._z[:6]  # δ [m, rad]
-        self._q = self._z[6:13]  # [rad], the backend's configuration
-        self._z[13] = 1.0
-        self._step = self._z[14:]  # Δq [rad] of the last step
-        self._rhs_input = self._z[:14]
-        self._slack_input = self._z[6:]
-        # G = [C² J; −b I; b q_postᵀ] (14×7, C order): its first 6 rows are C² J per tick,
-        # one contiguous copy of Pinocchio's (C-order) Jacobian, and H = (C² J)ᵀ J.
-        self._rhs_matrix_t = np.zeros((14, _NV))
-        self._jac_rows = self._rhs_matrix_t[:6]
-        self._slack_matrix = np.zeros((4 * _NV, 15))  # A (see _set_dt)
-        self._slack = np.zeros(4 * _NV)
-        # Twist stack [V*_a, V*_b, e]: δ = (V*_k + V*_{k+1}) dt/2 + K e is one product with
-        # the weights (dt/2, dt/2, K); rows a and b alternate between ticks k and k+1.
-        self._stack = np.zeros((3, 6))
-        self._error = self._stack[2]
-        self._err_p, self._err_r = self._error[:3], self._error[3:]
-        self._twist_rows = ((self._stack[0, :3], self._stack[0, 3:]),
-                            (self._stack[1, :3], self._stack[1, 3:]))
-        self._next = 1  # row of the stack that receives V*_{k+1}
-        self._weights = np.zeros(3)
-        self._hessian = np.zeros((_NV, _NV))
+        # H and rhs are one product, P = M M[:7]ᵀ (8×7), of the 8×13 matrix
+        #   M = [ (C J)ᵀ   c I       ]   rows 0..6: (C J)ᵀ per tick, c I constant
+        #       [ (C δ)ᵀ   c g (q_post − q)ᵀ ]   row 7, per tick
+        # (c = c_post, g = g_post): P[:7] = Jᵀ C² J + c² I = H − (λ + μ) I and
+        # P[7] = Jᵀ C² δ + c² g (q_post − q) = rhs, both contiguous, so that LAPACK solves
+        # in place (the Cholesky factor overwrites P[:7], Δq overwrites P[7]).
+        self._gram_factor = np.zeros((8, 13))  # M
+        self._jac_t = self._gram_factor[:7, :6]  # (C J)ᵀ
+        self._gram_rows_t = self._gram_factor[:7].T  # M[:7]ᵀ (13×7 view)
+        self._task_row = self._gram_factor[7]  # [C δ, c g (q_post − q)]
+        self._delta = self._task_row[:6]  # C δ [m, rad] (C = I with uniform costs)
+        self._product = np.zeros((8, _NV))  # P
+        self._hessian = self._product[:7]
         self._hessian_diagonal = self._hessian.reshape(-1)[:: _NV + 1]  # view
         self._hessian_f = self._hessian.T  # the same (symmetric) matrix, Fortran order
-        self._shift = np.zeros(())  # c_post² + λ + μ: a 0-d array adds faster than a float
-        self._jacobian = np.zeros((6, _NV))
+        self._step = self._product[7]  # rhs, then Δq [rad] of the last step
+        self._shift = np.zeros(())  # λ + μ: a 0-d array adds faster than a float
+        # Task-row stack: M[7] = w S is one product, with the rows of S
+        #   [V*_a, 0], [V*_b, 0], [e, 0], [0, q], [0, q_post]
+        # and the weights w = (dt/2, dt/2, K, −c g, c g): δ = (V*_k + V*_{k+1}) dt/2 + K e,
+        # rows a and b alternating between ticks k and k+1. Row 3 holds the backend's q.
+        self._stack = np.zeros((5, 13))
+        self._error = self._stack[2, :6]
+        self._err_p, self._err_r = self._error[:3], self._error[3:]
+        self._twist_rows = ((self._stack[0, :3], self._stack[0, 3:6]),
+                            (self._stack[1, :3], self._stack[1, 3:6]))
+        self._next = 1  # row of the stack that receives V*_{k+1}
+        self._q = self._stack[3, 6:]  # [rad], the backend's configuration
+        self._stack[4, 6:] = self._q_posture
+        self._weights = np.zeros(5)
+        # Exact box check (rare, see step): slack = A [q, 1, Δq] ≥ 0 with
+        #   slack = [Δq − l, Δq + m, u − Δq, m − Δq]  [rad]
+        # l, u = g_lim (q_low/high − q) the limit-gain bounds and m = s qd_max dt.
+        self._slack_input = np.zeros(15)
+        self._slack_input[_NV] = 1.0
+        self._slack_matrix = np.zeros((4 * _NV, 15))  # A (see _set_dt)
+        self._slack = np.zeros(4 * _NV)
         self._mu = 0.0
         self._dt = -1.0
         # A lower bound of the distance of q to the band where the position bounds can
@@ -262,7 +270,7 @@ class PinocchioQPBackend:
         """Start at ``q0``; the current-tick target is ``target`` or the pose of ``q0``."""
         self._q[:] = check_configuration(q0)
         self._next = 1
-        current = self._stack[0]
+        current = self._stack[0, :6]
         if target is None:
             pin.framesForwardKinematics(self._model, self._data, self._q)
             self._p_ref = self._p_view.copy()
@@ -291,25 +299,26 @@ class PinocchioQPBackend:
         next_v[:] = linear_velocity
         next_w[:] = angular_velocity
         self._next ^= 1  # V*_{k+1} is the current twist of the next tick
-        delta = self._weights.dot(self._stack, out=self._delta)
-        # H = Jᵀ C² J + (c_post² + λ + μ) I, μ = lm ‖C δ‖²  (divided by c_pos² when
-        # the costs are uniform: same minimiser).
-        jac_rows = self._jac_rows
+        # M[7] = [C δ, c g (q_post − q)], M[:7, :6] = (C J)ᵀ; μ = lm ‖C δ‖² (the objective
+        # is divided by c_pos² when the costs are uniform: same minimiser, C = I).
+        delta = self._delta
+        self._weights.dot(self._stack, out=self._task_row)
         if self._uniform_cost:
-            jac_rows[:] = jac
-            mu = self._lm * delta.dot(delta)
+            self._jac_t[:] = jac.T
         else:
-            _multiply(jac, self._cost2_column, jac_rows)
-            mu = self._lm * delta.dot(self._cost2 * delta)
-        jac_rows.T.dot(jac, out=self._hessian)
+            _multiply(jac.T, self._cost, self._jac_t)
+            _multiply(delta, self._cost, delta)
+        mu = self._lm * delta.dot(delta)
+        # [H − (λ + μ) I; rhsᵀ] = M M[:7]ᵀ, then H += (λ + μ) I.
+        self._gram_factor.dot(self._gram_rows_t, out=self._product)
         shift = self._shift
-        shift[()] = self._diag_base + mu
+        shift[()] = self._damping + mu
         diagonal = self._hessian_diagonal
         diagonal += shift
         # Δq = H⁻¹ rhs, the unconstrained minimiser, by Cholesky in place (H is symmetric
         # positive definite). Positional flags (lower=0, overwrite_a=1, overwrite_b=1):
         # f2py's keyword parsing costs more than the factorisation.
-        displacement = self._rhs_matrix_t.T.dot(self._rhs_input, out=self._step)
+        displacement = self._step
         _, _, info = _dposv(self._hessian_f, displacement, 0, 1, 1)
         # It is the QP's solution if it lies in the box, the usual case. Where every joint
         # is at least m/g from its (margin-reduced) limits, the box is exactly ±m; the
@@ -325,19 +334,21 @@ class PinocchioQPBackend:
             self._clearance -= max(largest, -smallest) + _ROUNDING_ALLOWANCE
             q += displacement
         else:
-            self._checked_step(jac, mu, info)
+            self._checked_step(mu, info)
         # The next tick's target becomes the current one.
         self._p_ref = position
         self._rot_ref = rotation
         return q.copy()
 
     # ------------------------------------------------------------------ internals
-    def _checked_step(self, jac: FloatArray, mu: float, info: int) -> None:
+    def _checked_step(self, mu: float, info: int) -> None:
         """Take the step in ``self._step`` if the exact slacks say it is inside the box,
         else the QP solver's; then q += Δq and the exact clearance of the new q."""
+        self._slack_input[:_NV] = self._q
+        self._slack_input[_NV + 1:] = self._step
         np.dot(self._slack_matrix, self._slack_input, out=self._slack)
         if info != 0 or min(self._slack.tolist()) < 0.0:
-            self._jacobian, self._mu = jac, mu
+            self._mu = mu
             self._step[:] = self._solve_box_qp()
         self._q += self._step
         self._clearance = self._exact_clearance()
@@ -354,9 +365,10 @@ class PinocchioQPBackend:
         self.fallbacks += 1
         dt = self._dt
         # H again (the Cholesky factor overwrote it), f = −rhs / dt, and the box.
-        hessian = self._jac_rows.T.dot(self._jacobian)
-        hessian.reshape(-1)[:: _NV + 1] += self._diag_base + self._mu
-        gradient = self._rhs_matrix_t.T.dot(self._rhs_input) / -dt
+        product = self._gram_factor.dot(self._gram_rows_t)  # M still holds this tick's
+        hessian = product[:7]
+        hessian.reshape(-1)[:: _NV + 1] += self._damping + self._mu
+        gradient = product[7] / -dt
         q = self._q
         lower = np.clip(self.settings.limit_gain * (self._q_low - q), self._step_min,
                         self._step_max) / dt
@@ -378,7 +390,9 @@ class PinocchioQPBackend:
             raise InputError(f"IK: dt must be a positive number of seconds, got {dt!r}")
         s = self.settings
         self._dt = dt
-        self._weights[:] = (0.5 * dt, 0.5 * dt, s.feedback_gain)
+        posture_rate = self._posture_cost * s.posture_gain  # c g
+        self._weights[:] = (0.5 * dt, 0.5 * dt, s.feedback_gain, -posture_rate, posture_rate)
+        self._gram_factor[:7, 6:] = self._posture_cost * np.eye(_NV)
         self._step_max = self._qd_max * dt  # m [rad]
         self._step_min = -self._step_max
         self._step_bound = float(self._step_max.min())  # min m [rad]
@@ -386,11 +400,7 @@ class PinocchioQPBackend:
         self._band_low = self._q_low + self._step_max / s.limit_gain  # [rad]
         self._band_high = self._q_high - self._step_max / s.limit_gain  # [rad]
         self._clearance = -1.0
-        # G = [C² J (set per tick); −b I; b q_postᵀ], b = c_post² g_post (scaled).
-        posture_rate = self._scale * s.posture_cost**2 * s.posture_gain  # b
         identity = np.eye(_NV)
-        self._rhs_matrix_t[6:13] = -posture_rate * identity
-        self._rhs_matrix_t[13] = posture_rate * self._q_posture
         # A on [q, 1, Δq]: Δq − g (q_low − q), Δq + m, g (q_high − q) − Δq, m − Δq.
         g = s.limit_gain
         a = self._slack_matrix

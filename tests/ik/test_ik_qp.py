@@ -83,13 +83,16 @@ def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
         assert solver_calls > 0  # the box is active
 
 
-@pytest.mark.parametrize("upper", [True, False])
-def test_steps_across_the_limit_band_match_the_box_qp(panda: PandaModel, upper: bool) -> None:
+@pytest.mark.parametrize(("upper", "solver"), [(True, "daqp"), (False, "daqp"),
+                                               (True, "osqp")])
+def test_steps_across_the_limit_band_match_the_box_qp(panda: PandaModel, upper: bool,
+                                                      solver: str) -> None:
     """A pose stream that drives joint 4 at 1 rad/s from 0.25 rad inside its range into
     its limit: every step, before, across and inside the band within m/g of the limit
     (where the step's clearance bound no longer vouches for the box ±m), equals the box
-    QP's minimiser, and the clearance bound never exceeds the exact clearance."""
-    settings = IKSettings()
+    QP's minimiser (by daqp, or OSQP + polish), and the clearance bound never exceeds the
+    exact clearance."""
+    settings = IKSettings(solver=solver)
     dt = 1e-3
     joint = 3
     q0 = panda.q_home.copy()
