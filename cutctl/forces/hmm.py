@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from hmmlearn import hmm as hmmlearn_hmm
 from numpy.typing import ArrayLike, NDArray
 
 from cutctl.errors import InputError, NotEnoughDataError, SolverError
@@ -332,7 +331,7 @@ def _fit_one(X: FloatArray, lengths: list[int], means: FloatArray, variance: flo
     The fitted variances are clamped to ``min_covar`` before scoring.
     """
     for implementation in ("scaling", "log"):
-        model = hmmlearn_hmm.GaussianHMM(
+        model = _hmmlearn_hmm().GaussianHMM(
             n_components=N_REGIMES, covariance_type="diag", min_covar=min_covar,
             n_iter=n_iter, tol=tol, init_params="", params="stmc",
             implementation=implementation)
@@ -355,13 +354,21 @@ def _fit_one(X: FloatArray, lengths: list[int], means: FloatArray, variance: flo
 
 def _model_from_params(params: HmmParams, implementation: str) -> Any:
     """An hmmlearn model holding the given (sorted) parameters."""
-    model = hmmlearn_hmm.GaussianHMM(n_components=N_REGIMES, covariance_type="diag",
+    model = _hmmlearn_hmm().GaussianHMM(n_components=N_REGIMES, covariance_type="diag",
                                      init_params="", implementation=implementation)
     model.startprob_ = np.asarray(params.startprob, dtype=np.float64)
     model.transmat_ = np.asarray(params.Q, dtype=np.float64)
     model.means_ = params.means.reshape(N_REGIMES, 1)
     model.covars_ = params.variances.reshape(N_REGIMES, 1)
     return model
+
+
+def _hmmlearn_hmm() -> Any:
+    """``hmmlearn.hmm``, imported on first use (1.1 s with scikit-learn: a process that
+    only reads fits, e.g. from the reference cache, never pays it)."""
+    from hmmlearn import hmm
+
+    return hmm
 
 
 @contextlib.contextmanager

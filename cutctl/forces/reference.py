@@ -10,8 +10,10 @@ standard deviation (ddof = 0: the 18 trials are the whole reference
 population the robot is placed in, not a sample of a larger one; z-scores of
 the 18 then have mean 0 and std 1 exactly) define the z-scores.
 
-Nothing is cached on disk: the 18 fits take about a second and are kept in
-memory (functools.lru_cache) for the process.
+The 18 fits (about 8 s: ``n_restarts`` EM runs each) are kept in memory
+(functools.lru_cache) for the process and on disk for the machine
+(:mod:`cutctl.forces.reference_cache`: JSON, keyed by the data file, the settings, the
+force model's code and its libraries' versions, so a stale entry is never read).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from numpy.typing import NDArray
 
 from cutctl.errors import ConfigError
 from cutctl.files import load_npz
+from cutctl.forces import reference_cache
 from cutctl.forces.feature_names import FEATURE_NAMES, MODEL_FEATURES
 from cutctl.forces.hmm import HmmFit
 from cutctl.forces.model_fit import fit_profiles
@@ -192,13 +195,23 @@ def _reference(sample_rate_hz: float, analysis_samples: int, E: float, eta: floa
     if abs(data.dt * sample_rate_hz - 1.0) > 0.01:
         raise ConfigError(f"sample_rate_hz = {sample_rate_hz:g} Hz does not match the human "
                           f"reference data (dt = {data.dt} s)")
-    model: dict[str, list[float]] = {name: [] for name in MODEL_FEATURES}
-    fits = []
-    for cuts in data.profiles:
-        fit, _, values, _ = fit_profiles(cuts, settings, seed=HUMAN_SEED)
-        fits.append(fit)
-        for name in MODEL_FEATURES:
-            model[name].append(values[name])
+    key = reference_cache.entry_key(HUMAN_EXCISIONS_PATH, {
+        "sample_rate_hz": sample_rate_hz, "analysis_samples": analysis_samples, "E": E,
+        "eta": eta, "n_restarts": n_restarts, "n_iter": n_iter, "tol": tol,
+        "min_covar": min_covar, "min_fit_samples": min_fit_samples, "seed": HUMAN_SEED})
+    cached = reference_cache.load(key, MODEL_FEATURES, len(data.profiles))
+    if cached is not None:
+        model, fits = cached
+    else:
+        model = {name: [] for name in MODEL_FEATURES}
+        fitted = []
+        for cuts in data.profiles:
+            fit, _, values, _ = fit_profiles(cuts, settings, seed=HUMAN_SEED)
+            fitted.append(fit)
+            for name in MODEL_FEATURES:
+                model[name].append(values[name])
+        fits = tuple(fitted)
+        reference_cache.store(key, model, fits)
     features = {name: np.asarray(model[name]) for name in MODEL_FEATURES}
     mean = {name: float(np.mean(features[name])) for name in MODEL_FEATURES}
     std = {name: float(np.std(features[name], ddof=0)) for name in MODEL_FEATURES}
@@ -213,7 +226,7 @@ def _reference(sample_rate_hz: float, analysis_samples: int, E: float, eta: floa
     return HumanReference(features=features, z=z, mean=mean, std=std,
                           subjects=data.subjects, is_surgeon=data.is_surgeon,
                           expert_scores=data.expert_scores, expert_names=data.expert_names,
-                          fits=tuple(fits),
+                          fits=fits,
                           n_cuts=np.asarray([len(c) for c in data.profiles], dtype=np.int64))
 
 
