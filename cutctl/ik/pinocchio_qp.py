@@ -64,6 +64,8 @@ next tick (twist V*_{k+1}):
 
 from __future__ import annotations
 
+import math
+
 import daqp
 import numpy as np
 import pinocchio as pin
@@ -81,6 +83,7 @@ _frame_jacobian = pin.computeFrameJacobian
 _log3 = pin.log3
 _subtract = np.subtract
 _multiply = np.multiply
+_sqrt = math.sqrt
 # The clearance bound (see PinocchioQPBackend.step) must exceed this [rad] for the box to
 # be taken as ±m without the exact check; each accepted step lowers it by its largest
 # |Δq_i| plus this allowance for the rounding of q + Δq [rad].
@@ -323,15 +326,13 @@ class PinocchioQPBackend:
         # It is the QP's solution if it lies in the box, the usual case. Where every joint
         # is at least m/g from its (margin-reduced) limits, the box is exactly ±m; the
         # clearance bound says so without a vector operation (an accepted step moves each
-        # joint by at most max |Δq_i|, so the bound drops by that), and then |Δq_i| ≤ min m
-        # suffices. Otherwise the exact slacks decide, and the QP solver takes the tick if
-        # a bound is active.
-        values = displacement.tolist()
-        largest, smallest = max(values), min(values)
-        bound = self._step_bound
-        if (info == 0 and self._clearance > _CLEARANCE_TOLERANCE and largest <= bound
-                and smallest >= -bound):
-            self._clearance -= max(largest, -smallest) + _ROUNDING_ALLOWANCE
+        # joint by at most ‖Δq‖ ≥ max |Δq_i|, so the bound drops by that), and then
+        # ‖Δq‖ ≤ min m suffices. Otherwise the exact slacks decide, and the QP solver
+        # takes the tick if a bound is active.
+        length2 = displacement.dot(displacement)  # ‖Δq‖² [rad²]
+        if (info == 0 and self._clearance > _CLEARANCE_TOLERANCE
+                and length2 <= self._step_bound2):
+            self._clearance -= _sqrt(length2) + _ROUNDING_ALLOWANCE
             q += displacement
         else:
             self._checked_step(mu, info)
@@ -395,7 +396,8 @@ class PinocchioQPBackend:
         self._gram_factor[:7, 6:] = self._posture_cost * np.eye(_NV)
         self._step_max = self._qd_max * dt  # m [rad]
         self._step_min = -self._step_max
-        self._step_bound = float(self._step_max.min())  # min m [rad]
+        # (min m)² [rad²], shrunk by 1e-12 against the rounding of ‖Δq‖².
+        self._step_bound2 = (float(self._step_max.min()) * (1.0 - 1e-12)) ** 2
         # Where q_low + m/g ≤ q ≤ q_high − m/g, the box is exactly ±m (see step).
         self._band_low = self._q_low + self._step_max / s.limit_gain  # [rad]
         self._band_high = self._q_high - self._step_max / s.limit_gain  # [rad]
