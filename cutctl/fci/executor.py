@@ -26,7 +26,8 @@ notices a robot that stops sending within its 1 s UDP timeout) or Ctrl-C stops t
 motion at once (Ctrl-C: ``Robot.stop``; after a fault the robot has already stopped
 itself). The state measured until then is kept: :class:`cutctl.errors.ExecutionFault`
 carries it, with libfranka's error on one line, and the pipeline writes a failed
-report with the partial log (exit 3).
+report with the partial log (exit 3). That holds for a real-time exception raised once
+the session has started, and for a second Ctrl-C while the robot is being stopped.
 """
 
 from __future__ import annotations
@@ -226,22 +227,18 @@ class FciExecutor:
                 self._torque_session(franka, robot, model, law, q_cmd, qd_cmd, qdd_cmd,
                                      session)
         except KeyboardInterrupt:
-            try:
-                robot.stop()
-            except Exception:  # already stopping: report the interrupt, not this
-                pass
+            _stop(robot)
             fault = ("interrupted (Ctrl-C): motion stopped", {"libfranka_error": None})
-        except franka.RealtimeException as exc:  # at the session's start: nothing moved
-            if session.ticks > 0:
-                raise ExecutionFault(libfranka_message(exc), {"stage": "motion"},
-                                     None) from exc
-            raise realtime_refusal(exc) from exc
+        except franka.RealtimeException as exc:
+            if session.ticks == 0:  # at the session's start: nothing moved
+                raise realtime_refusal(exc) from exc
+            # Mid-motion: the robot stops itself once commands stop arriving; the log
+            # until then is kept like any other fault's.
+            fault = (libfranka_message(exc), {"libfranka_error": one_line(exc),
+                                              "exception": type(exc).__name__})
         except Exception as exc:  # libfranka ControlException, NetworkException, ...
             if not isinstance(exc, franka_errors):  # not libfranka's: stop the motion now
-                try:
-                    robot.stop()
-                except Exception:  # the connection may be gone: report the first error
-                    pass
+                _stop(robot)
             fault = (libfranka_message(exc) if isinstance(exc, franka_errors)
                      else f"stopped on an error: {type(exc).__name__}: {one_line(exc)}",
                      {"libfranka_error": one_line(exc), "exception": type(exc).__name__})
@@ -432,3 +429,17 @@ class FciExecutor:
             "collision_thresholds": self.settings.collision.to_json(),
             "torque_command": torque_report,
         }
+
+
+def _stop(robot: Any) -> None:
+    """``robot.stop()`` after Ctrl-C or a non-libfranka error, never raising.
+
+    The connection may be gone (a libfranka error: the first error is the one to report)
+    or the operator may press Ctrl-C again while it stops: the robot stops either way,
+    since no command follows, and the failed report with the partial log must still be
+    written.
+    """
+    try:
+        robot.stop()
+    except (Exception, KeyboardInterrupt):
+        pass

@@ -349,6 +349,35 @@ def test_reflex_mid_run_keeps_the_log_until_then(monkeypatch: pytest.MonkeyPatch
     assert "stop" not in robot.configured  # the robot stopped itself (no blocking stop)
 
 
+def test_realtime_exception_mid_run_keeps_the_log(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A real-time exception once the session runs is a fault with the partial log, not
+    a refusal (the robot moved) and not an exception without a report."""
+    robot, fault = _fake_run(monkeypatch, pylibfranka.RealtimeException(
+        "libfranka: real-time loop missed its deadline"), 25)
+    assert isinstance(fault, ExecutionFault)
+    assert "t = 0.025 s into the excision" in fault.reason and "--no-realtime" not in \
+        fault.reason
+    assert fault.record is not None and len(fault.record.t) == 25
+    assert fault.details["exception"] == "RealtimeException"
+    assert "stop" not in robot.configured
+
+
+def test_second_ctrl_c_while_stopping_still_reports(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C in the loop, then again during Robot.stop: the fault is still reported with
+    the log until the first one."""
+
+    def stop_interrupted(self: _FakeRobot) -> None:
+        self.configured.append("stop")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_FakeRobot, "stop", stop_interrupted)
+    robot, fault = _fake_run(monkeypatch, KeyboardInterrupt(), 30)
+    assert isinstance(fault, ExecutionFault)
+    assert fault.reason.startswith("interrupted (Ctrl-C)")
+    assert fault.record is not None and len(fault.record.t) == 30
+    assert robot.configured[-1] == "stop"  # the stop was asked for
+
+
 def test_nothing_is_configured_or_moved_without_confirmation(
         monkeypatch: pytest.MonkeyPatch) -> None:
     asked: list[str] = []
