@@ -8,16 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cutctl.phases import APPROACH, CUT, DESCENT, DWELL, PHASE_NAMES, RETRACT  # noqa: F401 (re-exported)
 from cutctl.spatial import FloatArray
-
-# Phase of each timed sample.
-DWELL = 0  # at rest: start dwell, settling at a junction, end dwell
-APPROACH = 1  # in air, from the start pose to above the entry point
-DESCENT = 2  # straight down to the trajectory's first pose
-CUT = 3  # the whole input trajectory, time-scaled
-RETRACT = 4  # straight up from the trajectory's last pose
-PHASE_NAMES = {DWELL: "dwell", APPROACH: "approach", DESCENT: "descent", CUT: "cut",
-               RETRACT: "retract"}
 
 
 @dataclass(frozen=True)

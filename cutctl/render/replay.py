@@ -22,14 +22,13 @@ from numpy.typing import NDArray
 
 from cutctl.errors import InputError
 from cutctl.files import load_npz
+from cutctl.phases import CUT, PHASE_NAMES
 from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.skill.sections import true_runs
 from cutctl.spatial import FloatArray
 
-# Phase codes of the log's ``phase`` key (cutctl.motion.timed: DWELL..RETRACT); the
-# render layer may not import motion, tests/render checks the two agree.
-PHASE_LABELS = {0: "dwell", 1: "approach", 2: "descent", 3: "cut", 4: "retract"}
-CUT_PHASE = 3
+PHASE_LABELS = PHASE_NAMES  # the log's ``phase`` codes (cutctl.phases)
+CUT_PHASE = CUT
 
 
 @dataclass(frozen=True)

@@ -15,13 +15,12 @@ from cutctl.errors import InputError, RenderError
 from cutctl.execute.outputs import write_outputs
 from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
 from cutctl.files import save_npz_atomic
-from cutctl.motion import PHASE_NAMES
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.render.hud import frame_overlay
 from cutctl.render.kerf import kerf_path, segment_boxes
 from cutctl.render.keyframes import KEYFRAMES_FILE, keyframe_samples
 from cutctl.render.renderer import RunRenderer
-from cutctl.render.replay import PHASE_LABELS, Replay, load_replay
+from cutctl.render.replay import Replay, load_replay
 from cutctl.render.video import parse_fps, parse_size
 from cutctl.robot.scene import build_scene
 from cutctl.trajectory import Trajectory, load_trajectory
@@ -209,9 +208,6 @@ def test_view_without_display_exits_2_with_a_hint(short_run: tuple[ExecutionResu
     assert main(["view", str(short_run[1])]) == 2
     assert "cutctl render" in capsys.readouterr().err
 
-
-def test_phase_codes_match_the_motion_layer() -> None:
-    assert PHASE_LABELS == PHASE_NAMES
 
 
 def _replay(in_tissue: np.ndarray, position: np.ndarray | None = None) -> Replay:
