@@ -501,7 +501,9 @@ def validation_figures(records: Sequence[JournalRecord]) -> dict[str, Any]:
         "every_rho_mean_inside_human_range": bool(inside_all),
         "human_range": {k: [float(human[k].min()), float(human[k].max())] for k in FEATURE_NAMES},
         "mean_sd_at_fixed_rho": spread,
-        "human_sd": {k: float(np.std(human[k])) for k in FEATURE_NAMES},
+        # The same estimator as the robot's per-rho sd (ddof 1), so the two compare; the
+        # z-scores' own statistics stay population ones (ddof 0, cutctl.forces.reference).
+        "human_sd": {k: float(np.std(human[k], ddof=1)) for k in FEATURE_NAMES},
         "per_rho": per_rho,
         "correlations": correlations(records),
     }
