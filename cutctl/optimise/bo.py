@@ -292,10 +292,7 @@ def run_bo(evaluate: Evaluator, settings: BOSettings, journal_path: str | Path,
     """
     header = make_header("bo", {"bo": settings.header_config(), **dict(config or {})})
     path = Path(journal_path)
-    if resume and path.exists():
-        journal = Journal.resume(path, header)
-    else:
-        journal = Journal.create(path, header)
+    journal = Journal.open(path, header, resume)
     evaluated_now = 0
     with journal:
         records = journal.records
