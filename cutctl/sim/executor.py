@@ -45,7 +45,7 @@ class SimExecutor:
     def run(self, reference: JointReference, progress: bool = False) -> ExecutionRecord:
         """Simulate the closed loop over the whole reference (see :mod:`cutctl.sim.loop`)."""
         profile = realism_profile(self.realism)
-        heterogeneous = self.realism != "ideal"
+        heterogeneous = not profile.is_ideal  # the lab phantom goes with the lab plant
         model = load_tissue_model(self.tissue, tissue_path(self.tissue_config),
                                   heterogeneous=heterogeneous, seed=self.noise_seed)
         record = simulate(self.scene, reference, model, self.gains, progress=progress,
