@@ -197,8 +197,9 @@ class PinocchioQPBackend:
         self._uniform_cost = s.position_cost == s.orientation_cost
         self._scale = 1.0 / s.position_cost**2 if self._uniform_cost else 1.0
         self._cost = np.array([s.position_cost] * 3 + [s.orientation_cost] * 3)  # C
-        self._posture_cost = np.sqrt(self._scale) * s.posture_cost  # c (scaled)
-        self._damping = self._scale * s.damping  # λ (scaled)
+        # c_post² + λ (scaled) [cost²]: the constant part of H's diagonal, as r² in M.
+        self._posture_cost2 = self._scale * s.posture_cost**2  # c_post²
+        self._diagonal_root = float(np.sqrt(self._posture_cost2 + self._scale * s.damping))  # r
         # μ = lm ‖C δ‖² = lm c_pos² ‖δ‖² with uniform costs, so lm itself after the scaling.
         self._lm = s.lm_damping
         self._no_rows = np.zeros((0, _NV))
@@ -206,11 +207,11 @@ class PinocchioQPBackend:
         self._osqp = _OsqpBoxQP() if self.solver == "osqp" else None
         self.fallbacks = 0
         # H and rhs are one product, P = M M[:7]ᵀ (8×7), of the 8×13 matrix
-        #   M = [ (C J)ᵀ   c I       ]   rows 0..6: (C J)ᵀ per tick, c I constant
-        #       [ (C δ)ᵀ   c g (q_post − q)ᵀ ]   row 7, per tick
-        # (c = c_post, g = g_post): P[:7] = Jᵀ C² J + c² I = H − (λ + μ) I and
-        # P[7] = Jᵀ C² δ + c² g (q_post − q) = rhs, both contiguous, so that LAPACK solves
-        # in place (the Cholesky factor overwrites P[:7], Δq overwrites P[7]).
+        #   M = [ (C J)ᵀ   r I                   ]   rows 0..6: (C J)ᵀ per tick, r I
+        #       [ (C δ)ᵀ   (c² g / r) (q_post − q)ᵀ ]   row 7, per tick
+        # (c = c_post, g = g_post, r² = c² + λ): P[:7] = Jᵀ C² J + (c² + λ) I = H − μ I
+        # and P[7] = Jᵀ C² δ + c² g (q_post − q) = rhs, both contiguous, so that LAPACK
+        # solves in place (the Cholesky factor overwrites P[:7], Δq overwrites P[7]).
         self._gram_factor = np.zeros((8, 13))  # M
         self._jac_t = self._gram_factor[:7, :6]  # (C J)ᵀ
         self._gram_rows_t = self._gram_factor[:7].T  # M[:7]ᵀ (13×7 view)
@@ -221,11 +222,12 @@ class PinocchioQPBackend:
         self._hessian_diagonal = self._hessian.reshape(-1)[:: _NV + 1]  # view
         self._hessian_f = self._hessian.T  # the same (symmetric) matrix, Fortran order
         self._step = self._product[7]  # rhs, then Δq [rad] of the last step
-        self._shift = np.zeros(())  # λ + μ: a 0-d array adds faster than a float
+        self._mu = np.zeros(())  # μ: a 0-d array (the dot writes it, it adds fast)
         # Task-row stack: M[7] = w S is one product, with the rows of S
         #   [V*_a, 0], [V*_b, 0], [e, 0], [0, q], [0, q_post]
-        # and the weights w = (dt/2, dt/2, K, −c g, c g): δ = (V*_k + V*_{k+1}) dt/2 + K e,
-        # rows a and b alternating between ticks k and k+1. Row 3 holds the backend's q.
+        # and the weights w = (dt/2, dt/2, K, −c² g / r, c² g / r):
+        # δ = (V*_k + V*_{k+1}) dt/2 + K e, rows a and b alternating between ticks k and
+        # k+1. Row 3 holds the backend's q.
         self._stack = np.zeros((5, 13))
         self._error = self._stack[2, :6]
         self._err_p, self._err_r = self._error[:3], self._error[3:]
@@ -242,7 +244,6 @@ class PinocchioQPBackend:
         self._slack_input[_NV] = 1.0
         self._slack_matrix = np.zeros((4 * _NV, 15))  # A (see _set_dt)
         self._slack = np.zeros(4 * _NV)
-        self._mu = 0.0
         self._dt = -1.0
         # A lower bound of the distance of q to the band where the position bounds can
         # bind [rad] (see step); negative = unknown, the exact check runs.
@@ -311,13 +312,14 @@ class PinocchioQPBackend:
         else:
             _multiply(jac.T, self._cost, self._jac_t)
             _multiply(delta, self._cost, delta)
-        mu = self._lm * delta.dot(delta)
-        # [H − (λ + μ) I; rhsᵀ] = M M[:7]ᵀ, then H += (λ + μ) I.
+        mu = self._mu  # (the dot returns a scalar copy: use the 0-d array itself)
+        delta.dot(delta, out=mu)
+        if self._lm != 1.0:
+            mu *= self._lm
+        # [H − μ I; rhsᵀ] = M M[:7]ᵀ, then H += μ I.
         self._gram_factor.dot(self._gram_rows_t, out=self._product)
-        shift = self._shift
-        shift[()] = self._damping + mu
         diagonal = self._hessian_diagonal
-        diagonal += shift
+        diagonal += mu
         # Δq = H⁻¹ rhs, the unconstrained minimiser, by Cholesky in place (H is symmetric
         # positive definite). Positional flags (lower=0, overwrite_a=1, overwrite_b=1):
         # f2py's keyword parsing costs more than the factorisation.
@@ -335,21 +337,20 @@ class PinocchioQPBackend:
             self._clearance -= _sqrt(length2) + _ROUNDING_ALLOWANCE
             q += displacement
         else:
-            self._checked_step(mu, info)
+            self._checked_step(info)
         # The next tick's target becomes the current one.
         self._p_ref = position
         self._rot_ref = rotation
         return q.copy()
 
     # ------------------------------------------------------------------ internals
-    def _checked_step(self, mu: float, info: int) -> None:
+    def _checked_step(self, info: int) -> None:
         """Take the step in ``self._step`` if the exact slacks say it is inside the box,
         else the QP solver's; then q += Δq and the exact clearance of the new q."""
         self._slack_input[:_NV] = self._q
         self._slack_input[_NV + 1:] = self._step
         np.dot(self._slack_matrix, self._slack_input, out=self._slack)
         if info != 0 or min(self._slack.tolist()) < 0.0:
-            self._mu = mu
             self._step[:] = self._solve_box_qp()
         self._q += self._step
         self._clearance = self._exact_clearance()
@@ -368,7 +369,7 @@ class PinocchioQPBackend:
         # H again (the Cholesky factor overwrote it), f = −rhs / dt, and the box.
         product = self._gram_factor.dot(self._gram_rows_t)  # M still holds this tick's
         hessian = product[:7]
-        hessian.reshape(-1)[:: _NV + 1] += self._damping + self._mu
+        hessian.reshape(-1)[:: _NV + 1] += float(self._mu)
         gradient = product[7] / -dt
         q = self._q
         lower = np.clip(self.settings.limit_gain * (self._q_low - q), self._step_min,
@@ -391,9 +392,9 @@ class PinocchioQPBackend:
             raise InputError(f"IK: dt must be a positive number of seconds, got {dt!r}")
         s = self.settings
         self._dt = dt
-        posture_rate = self._posture_cost * s.posture_gain  # c g
+        posture_rate = self._posture_cost2 * s.posture_gain / self._diagonal_root  # c² g / r
         self._weights[:] = (0.5 * dt, 0.5 * dt, s.feedback_gain, -posture_rate, posture_rate)
-        self._gram_factor[:7, 6:] = self._posture_cost * np.eye(_NV)
+        self._gram_factor[:7, 6:] = self._diagonal_root * np.eye(_NV)
         self._step_max = self._qd_max * dt  # m [rad]
         self._step_min = -self._step_max
         # (min m)² [rad²], shrunk by 1e-12 against the rounding of ‖Δq‖².

@@ -50,7 +50,9 @@ def reference_step(panda: PandaModel, settings: IKSettings, q: np.ndarray,
 
 @pytest.mark.parametrize("settings", [IKSettings(), IKSettings(orientation_cost=0.3),
                                       IKSettings(position_cost=3.0, orientation_cost=3.0),
-                                      IKSettings(feedback_gain=0.5, posture_cost=1e-2)])
+                                      IKSettings(feedback_gain=0.5, posture_cost=1e-2),
+                                      IKSettings(lm_damping=5.0, damping=1e-6),
+                                      IKSettings(posture_cost=0.0, damping=1e-5)])
 @pytest.mark.parametrize("reach", [1e-4, 0.05])
 def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
                                       reach: float) -> None:
