@@ -1,5 +1,10 @@
 """The compiled loop (cutctl/sim/_fastloop.c) against the Python loop it transcribes.
 
+The tolerances are rounding amplified by the closed loop: the viscoelastic phantom's
+stiff support (85 N at 3 mm) turns a last-bit difference of one product into ~1e-10
+rad/s over a second. They still catch small slips: the Coulomb friction term made
+1e-4 larger in the C tick alone fails the three cutting cases (checked by hand).
+
 Both loops run the same reference from the same state: the example excision's joint
 reference up to 1.3 s into the phantom, every realism and tissue model the C tick
 supports, a turned phantom too. They must agree to rounding in every logged array
@@ -69,7 +74,7 @@ def _both(scene, reference, kind: str, realism: str, seed: int = 5):  # type: ig
 
 def _assert_same_record(python: ExecutionRecord, compiled: ExecutionRecord) -> None:
     np.testing.assert_allclose(compiled.q, python.q, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(compiled.qd, python.qd, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(compiled.qd, python.qd, rtol=0, atol=1e-9)
     np.testing.assert_allclose(compiled.tau, python.tau, rtol=1e-10, atol=1e-8)
     np.testing.assert_allclose(compiled.pose_sim, python.pose_sim, rtol=0, atol=1e-12)
     np.testing.assert_allclose(compiled.force, python.force, rtol=1e-8, atol=1e-8)
