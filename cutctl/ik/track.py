@@ -141,17 +141,20 @@ def track_pose_trajectory(backend: IKBackend, positions: FloatArray, rotations: 
 
     q_ref = np.empty((m, 7))
     q_ref[0] = q_start
-    solve_us = np.empty(m - 1)
+    solve_ns = np.empty(m - 1, dtype=np.int64)
     backend.reset(q_start, PoseTarget(positions[0], rotations[0], linear_velocities[0],
                                       angular_velocities[0]))
     step = backend.step
     clock = time.perf_counter_ns
-    for k in range(1, m):
-        target = PoseTarget(positions[k], rotations[k], linear_velocities[k],
-                            angular_velocities[k])
+    make_target = PoseTarget._make  # tuple.__new__ on the zipped rows (views)
+    rows = zip(positions[1:], rotations[1:], linear_velocities[1:], angular_velocities[1:],
+               strict=True)
+    for k, fields in enumerate(rows, start=1):
+        target = make_target(fields)
         start = clock()
         q_ref[k] = step(target, dt)
-        solve_us[k - 1] = (clock() - start) * 1e-3
+        solve_ns[k - 1] = clock() - start
+    solve_us = solve_ns * 1e-3
 
     fk_positions, fk_rotations = blade_poses(q_ref, panda)
     qd_ref = differentiate(q_ref, dt)
