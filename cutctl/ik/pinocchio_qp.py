@@ -306,18 +306,18 @@ class PinocchioQPBackend:
         # M[7] = [C δ, c g (q_post − q)], M[:7, :6] = (C J)ᵀ; μ = lm ‖C δ‖² (the objective
         # is divided by c_pos² when the costs are uniform: same minimiser, C = I).
         delta = self._delta
-        self._weights.dot(self._stack, out=self._task_row)
+        self._weights.dot(self._stack, self._task_row)  # (out positional: faster)
         if self._uniform_cost:
             self._jac_t[:] = jac.T
         else:
             _multiply(jac.T, self._cost, self._jac_t)
             _multiply(delta, self._cost, delta)
         mu = self._mu  # (the dot returns a scalar copy: use the 0-d array itself)
-        delta.dot(delta, out=mu)
+        delta.dot(delta, mu)
         if self._lm != 1.0:
             mu *= self._lm
         # [H − μ I; rhsᵀ] = M M[:7]ᵀ, then H += μ I.
-        self._gram_factor.dot(self._gram_rows_t, out=self._product)
+        self._gram_factor.dot(self._gram_rows_t, self._product)
         diagonal = self._hessian_diagonal
         diagonal += mu
         # Δq = H⁻¹ rhs, the unconstrained minimiser, by Cholesky in place (H is symmetric
