@@ -85,8 +85,8 @@ _subtract = np.subtract
 _multiply = np.multiply
 _sqrt = math.sqrt
 # The clearance bound (see PinocchioQPBackend.step) must exceed this [rad] for the box to
-# be taken as ±m without the exact check; each accepted step lowers it by its largest
-# |Δq_i| plus this allowance for the rounding of q + Δq [rad].
+# be taken as ±m without the exact check; each accepted step lowers it by ‖Δq‖ (≥ its
+# largest |Δq_i|) plus this allowance for the rounding of q + Δq [rad].
 _CLEARANCE_TOLERANCE = 1e-12
 _ROUNDING_ALLOWANCE = 1e-15
 
@@ -215,7 +215,7 @@ class PinocchioQPBackend:
         self._gram_factor = np.zeros((8, 13))  # M
         self._jac_t = self._gram_factor[:7, :6]  # (C J)ᵀ
         self._gram_rows_t = self._gram_factor[:7].T  # M[:7]ᵀ (13×7 view)
-        self._task_row = self._gram_factor[7]  # [C δ, c g (q_post − q)]
+        self._task_row = self._gram_factor[7]  # [C δ, (c² g / r) (q_post − q)]
         self._delta = self._task_row[:6]  # C δ [m, rad] (C = I with uniform costs)
         self._product = np.zeros((8, _NV))  # P
         self._hessian = self._product[:7]
@@ -303,8 +303,8 @@ class PinocchioQPBackend:
         next_v[:] = linear_velocity
         next_w[:] = angular_velocity
         self._next ^= 1  # V*_{k+1} is the current twist of the next tick
-        # M[7] = [C δ, c g (q_post − q)], M[:7, :6] = (C J)ᵀ; μ = lm ‖C δ‖² (the objective
-        # is divided by c_pos² when the costs are uniform: same minimiser, C = I).
+        # M[7] = [C δ, (c² g / r) (q_post − q)], M[:7, :6] = (C J)ᵀ; μ = lm ‖C δ‖² (the
+        # objective is divided by c_pos² when the costs are uniform: same minimiser, C = I).
         delta = self._delta
         self._weights.dot(self._stack, self._task_row)  # (out positional: faster)
         if self._uniform_cost:
