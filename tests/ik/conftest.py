@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -54,7 +55,7 @@ def track_arc(panda: PandaModel, scene: Scene, arc: PoseSamples, arc_q0: np.ndar
     """track_arc(variant, **settings) -> tracking result on the arc (cached)."""
     cache: dict[tuple, IKTrackingResult] = {}
 
-    def run(variant: str, **overrides: float) -> IKTrackingResult:
+    def run(variant: str, **overrides: Any) -> IKTrackingResult:
         key = (variant, tuple(sorted(overrides.items())))
         if key not in cache:
             name, solver = BACKEND_VARIANTS[variant]

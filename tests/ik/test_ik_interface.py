@@ -3,6 +3,8 @@ and the synthetic arc the other tests rely on."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -69,8 +71,9 @@ def test_margin_too_large_is_refused(panda: PandaModel) -> None:
 def test_tracker_refuses_bad_input(panda: PandaModel) -> None:
     backend = make_backend("pinocchio", panda)
     m = 4
-    good = dict(positions=np.zeros((m, 3)), rotations=np.tile(np.eye(3), (m, 1, 1)),
-                linear_velocities=np.zeros((m, 3)), angular_velocities=np.zeros((m, 3)))
+    good: dict[str, Any] = dict(
+        positions=np.zeros((m, 3)), rotations=np.tile(np.eye(3), (m, 1, 1)),
+        linear_velocities=np.zeros((m, 3)), angular_velocities=np.zeros((m, 3)))
     bad_cases = [("positions", np.zeros((m, 2))), ("rotations", np.zeros((m, 3))),
                  ("linear_velocities", np.full((m, 3), np.nan)),
                  ("angular_velocities", np.zeros((m + 1, 3)))]
