@@ -88,6 +88,12 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
     from cutctl.report.summary import summarise_execution
 
+    workers = []  # figures and keyframe strip: children forked now (the chain imported)
+    if not args.no_plots:
+        from cutctl.execute.plot_worker import start_output_workers
+
+        workers = start_output_workers()
+
     options = ExecuteOptions(**planning, tissue=args.tissue,
                              progress=not args.quiet and sys.stderr.isatty(),
                              realism=args.realism, noise_seed=args.noise_seed,
@@ -104,7 +110,7 @@ def run_execute(args: argparse.Namespace) -> int:
                                 executor=executor)
     result.report["trajectory"]["path"] = str(args.trajectory)
     plots_start = time.perf_counter()
-    write_outputs(result, args.out, plots=not args.no_plots)
+    write_outputs(result, args.out, plots=not args.no_plots, workers=workers)
     total = time.perf_counter() - start
     timing = result.report.setdefault("timing", {})
     timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - plots_start

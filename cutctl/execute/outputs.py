@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -10,9 +11,11 @@ from cutctl.report.plots import PLOT_FILES
 
 if TYPE_CHECKING:
     from cutctl.execute.pipeline import ExecutionResult
+    from cutctl.execute.plot_worker import OutputWorker
 
 LOG_KEYS = ("t", "q", "qd", "q_ref", "qd_ref", "tau", "pose_cmd", "pose_ik", "pose_sim",
             "force", "torque", "in_tissue", "phase")
+KEYFRAMES_FILE = "keyframes.png"  # cutctl.render.keyframes' (not imported: start-up time)
 # What a run refused after the IK (tolerance or a limit on q_ref) still writes: the IK part.
 IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
@@ -36,8 +39,47 @@ def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
             "label": diagnosis.get("cause", "refused").replace("_", " ")}
 
 
-def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True) -> list[Path]:
+def _draw_rest(result: ExecutionResult, out_dir: Path,
+               workers: Sequence[OutputWorker]) -> list[Path]:
+    """The figures and the keyframe strip that no worker draws, drawn here."""
+    written: list[Path] = []
+    by_workers = {name for worker in workers for name in worker.figures}
+    figures = [name for name in PLOT_FILES if name not in by_workers]
+    if figures:
+        from cutctl.report.plots import plot_execution
+
+        written.extend(plot_execution(result.log, out_dir, figures=figures,
+                                      refusal=refusal_marks(result.report)))
+    if not any(worker.keyframes for worker in workers):
+        from cutctl.render.keyframes import keyframes_output
+
+        written.extend(keyframes_output(result.log, result.report, out_dir))
+    return written
+
+
+def _collect(workers: Sequence[OutputWorker], report: dict) -> list[Path]:  # type: ignore[type-arg]
+    """Wait for the workers: their files; the strip's cost, if one of them drew it, goes
+    into ``report["timing"]["stages"]["keyframes_s"]``."""
+    paths: list[Path] = []
+    for worker in workers:
+        worker_paths, keyframes_s = worker.collect()
+        paths.extend(worker_paths)
+        if keyframes_s is not None:
+            timing = report.setdefault("timing", {})
+            if isinstance(timing, dict):
+                timing.setdefault("stages", {})["keyframes_s"] = keyframes_s
+    return paths
+
+
+def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
+                  workers: Sequence[OutputWorker] = ()) -> list[Path]:
     """Write the log, the plots and the report into ``out_dir``.
+
+    With ``workers`` (:func:`cutctl.execute.plot_worker.start_output_workers`, started
+    by the caller before the execution) the figures and the keyframe strip are drawn in
+    those child processes, and this waits for them before writing the report; the files
+    are the same as those drawn here without them. Workers given nothing to do (no
+    plots, or no log) are stopped.
 
     A run refused after its IK (or a dry run) writes the IK part of the log
     (``IK_LOG_KEYS`` and the margins, no simulated keys) and the plots drawn from it,
@@ -48,20 +90,28 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True) ->
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    if "q_ref" in result.log:
-        keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
-        save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
-                                              if k in result.log})
-        written.append(out_dir / "log.npz")
-        if plots:
-            from cutctl.report.plots import plot_execution
+    try:
+        if "q_ref" in result.log and plots and workers:
+            from cutctl.report.plots import PLOT_STRIDE
 
-            written.extend(plot_execution(result.log, out_dir,
-                                          refusal=refusal_marks(result.report)))
-            from cutctl.render.keyframes import keyframes_output
-
-            written.extend(keyframes_output(result.log, result.report, out_dir))
-    for stale in (out_dir / "log.npz", out_dir / "keyframes.png",
+            refusal = refusal_marks(result.report)
+            for worker in workers:
+                worker.submit(result.log, result.report, out_dir, refusal, stride=PLOT_STRIDE)
+        if "q_ref" in result.log:
+            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
+            save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
+                                                  if k in result.log})
+            written.append(out_dir / "log.npz")
+            if plots:
+                written.extend(_draw_rest(result, out_dir, workers))
+                if workers:
+                    written.extend(_collect(workers, result.report))
+                    order = {name: i for i, name in enumerate((*PLOT_FILES, KEYFRAMES_FILE))}
+                    written.sort(key=lambda p: order.get(p.name, -1))
+    finally:
+        for worker in workers:
+            worker.close()
+    for stale in (out_dir / "log.npz", out_dir / KEYFRAMES_FILE,
                   *(out_dir / name for name in PLOT_FILES)):
         if stale not in written:
             stale.unlink(missing_ok=True)

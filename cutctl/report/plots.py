@@ -10,7 +10,8 @@ line at its time and, shaded, the approach to its cause from the divergence onse
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import io
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,11 @@ from cutctl.robot.limits import PANDA_JOINT_LIMITS
 from cutctl.spatial import quaternion_to_euler
 
 PLOT_FILES = ("blade_pose.png", "tracking_error.png", "joints.png", "force.png", "margins.png")
-
+PLOT_STRIDE = 20  # the figures draw every 20th sample (20 ms at 1 kHz)
+# The log arrays the figures read (each (N, ...) along the log's t).
+PLOT_LOG_KEYS = ("t", "in_tissue", "pose_cmd", "pose_ik", "pose_sim", "q_ref", "qd_ref",
+                 "q", "qd", "force", "torque", "sigma_min", "reach_margin",
+                 "joint_limit_margin")
 
 
 class _Figures:
@@ -49,6 +54,24 @@ def _pyplot() -> _Figures:
     return _Figures()
 
 
+def warm_up() -> None:
+    """Import matplotlib's Agg path and load what the first figure would: the fonts, the
+    text layout, the mathtext parser (the log axes' 10^k labels) and PIL's PNG encoder.
+    Draws one small figure into memory and writes nothing. For
+    :mod:`cutctl.execute.plot_worker`, which calls it while the execution runs, so the
+    figures themselves start warm."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(2, 2))
+    axes[0].plot([0.0, 1.0], [0.0, 1.0], lw=1, label="warm-up")
+    axes[0].set_title("warm-up")
+    axes[0].legend(fontsize=8)
+    axes[1].semilogy([0.0, 1.0], [1e-3, 1.0], lw=1)
+    axes[1].set_ylabel("warm-up [mm]")
+    FigureCanvasAgg(fig).print_png(io.BytesIO(), pil_kwargs={"compress_level": 1})
+
+
 def _shade_tissue(ax, t: np.ndarray, in_tissue: np.ndarray) -> None:  # type: ignore[no-untyped-def]
     if in_tissue.size == 0 or not in_tissue.any():
         return
@@ -71,8 +94,9 @@ def _mark_refusal(ax, refusal: Mapping[str, Any] | None,  # type: ignore[no-unty
                label=f"refused: {refusal.get('label', 'refused')}" if label else None)
 
 
-def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 20,
-                   refusal: Mapping[str, Any] | None = None) -> list[Path]:
+def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = PLOT_STRIDE,
+                   refusal: Mapping[str, Any] | None = None,
+                   figures: Collection[str] = PLOT_FILES) -> list[Path]:
     """Write the execution figures into ``out_dir``; returns their paths.
 
     Args:
@@ -80,6 +104,8 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         out_dir: Directory of the PNGs.
         stride: Plot every ``stride``-th sample.
         refusal: ``{"time_s", "onset_s", "label"}`` of a refusal to mark, or None.
+        figures: The files (of :data:`PLOT_FILES`) to draw; each is drawn the same
+            whichever others are drawn with it.
     """
     plt = _pyplot()
     s = slice(None, None, stride)
@@ -91,88 +117,91 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
                                                ("pose_sim", "simulated", ":")) if k in log]
 
     # 1. Blade position and orientation.
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
-    for key, label, style in sources:
-        pose = log[key][s]
-        roll, pitch, yaw = quaternion_to_euler(pose[:, 3:])
-        for i, axis in enumerate("xyz"):
-            axes[i, 0].plot(t, pose[:, i] * 1e3, style, label=label, lw=1)
-            axes[i, 0].set_ylabel(f"{axis} [mm]")
-        for i, (name, angle) in enumerate((("roll", roll), ("pitch", pitch), ("yaw", yaw))):
-            axes[i, 1].plot(t, np.degrees(angle), style, label=label, lw=1)
-            axes[i, 1].set_ylabel(f"{name} [deg]")
-    for ax in axes.ravel():
-        _shade_tissue(ax, t, in_tissue)
-        _mark_refusal(ax, refusal)
-    axes[0, 0].legend(loc="best", fontsize=8)
-    axes[0, 0].set_title("blade tip position (phantom frame)")
-    axes[0, 1].set_title("blade orientation R = Rz(yaw) Ry(pitch) Rx(roll)")
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.07, wspace=0.25, hspace=0.12)
-    written.append(_save(plt, fig, out_dir / "blade_pose.png"))
+    if "blade_pose.png" in figures:
+        fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+        for key, label, style in sources:
+            pose = log[key][s]
+            roll, pitch, yaw = quaternion_to_euler(pose[:, 3:])
+            for i, axis in enumerate("xyz"):
+                axes[i, 0].plot(t, pose[:, i] * 1e3, style, label=label, lw=1)
+                axes[i, 0].set_ylabel(f"{axis} [mm]")
+            for i, (name, angle) in enumerate((("roll", roll), ("pitch", pitch), ("yaw", yaw))):
+                axes[i, 1].plot(t, np.degrees(angle), style, label=label, lw=1)
+                axes[i, 1].set_ylabel(f"{name} [deg]")
+        for ax in axes.ravel():
+            _shade_tissue(ax, t, in_tissue)
+            _mark_refusal(ax, refusal)
+        axes[0, 0].legend(loc="best", fontsize=8)
+        axes[0, 0].set_title("blade tip position (phantom frame)")
+        axes[0, 1].set_title("blade orientation R = Rz(yaw) Ry(pitch) Rx(roll)")
+        axes[-1, 0].set_xlabel("t [s]")
+        axes[-1, 1].set_xlabel("t [s]")
+        fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.07, wspace=0.25, hspace=0.12)
+        written.append(_save(plt, fig, out_dir / "blade_pose.png"))
 
     # 2. Tracking errors.
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for key, label in (("pose_ik", "IK vs commanded"), ("pose_sim", "simulated vs commanded")):
-        if key not in log:
-            continue
-        errors = pose_errors(log["pose_cmd"][s], log[key][s])
-        axes[0].semilogy(t, np.maximum(errors.position * 1e3, 1e-9), label=label, lw=1)
-        axes[1].semilogy(t, np.maximum(np.degrees(errors.orientation), 1e-9), label=label, lw=1)
-    for ax in axes:  # no minor ticks on the log axes (dozens of tick artists each)
-        ax.yaxis.set_minor_locator(_null_locator())
-    axes[0].axhline(0.1, color="k", ls=":", lw=0.8, label="0.1 mm (Panda repeatability)")
-    for i, ax in enumerate(axes):
-        _mark_refusal(ax, refusal, label=i == 0)
-    axes[0].set_ylabel("position error [mm]")
-    axes[1].set_ylabel("orientation error [deg]")
-    axes[1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8)
-    for ax in axes:
-        _shade_tissue(ax, t, in_tissue)
-    axes[0].set_title("blade tracking error (shaded: blade in tissue)")
-    fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
-    written.append(_save(plt, fig, out_dir / "tracking_error.png"))
+    if "tracking_error.png" in figures:
+        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for key, label in (("pose_ik", "IK vs commanded"), ("pose_sim", "simulated vs commanded")):
+            if key not in log:
+                continue
+            errors = pose_errors(log["pose_cmd"][s], log[key][s])
+            axes[0].semilogy(t, np.maximum(errors.position * 1e3, 1e-9), label=label, lw=1)
+            axes[1].semilogy(t, np.maximum(np.degrees(errors.orientation), 1e-9), label=label, lw=1)
+        for ax in axes:  # no minor ticks on the log axes (dozens of tick artists each)
+            ax.yaxis.set_minor_locator(_null_locator())
+        axes[0].axhline(0.1, color="k", ls=":", lw=0.8, label="0.1 mm (Panda repeatability)")
+        for i, ax in enumerate(axes):
+            _mark_refusal(ax, refusal, label=i == 0)
+        axes[0].set_ylabel("position error [mm]")
+        axes[1].set_ylabel("orientation error [deg]")
+        axes[1].set_xlabel("t [s]")
+        axes[0].legend(fontsize=8)
+        for ax in axes:
+            _shade_tissue(ax, t, in_tissue)
+        axes[0].set_title("blade tracking error (shaded: blade in tissue)")
+        fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
+        written.append(_save(plt, fig, out_dir / "tracking_error.png"))
 
     # 3. Joints against their limits, as fractions of the limits (1 = at the limit).
-    limits = PANDA_JOINT_LIMITS
-    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for j in range(7):
-        colour = colours[j % len(colours)]
-        if "q_ref" in log:
-            axes[0].plot(t, (log["q_ref"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
-                         color=colour, lw=1, label=f"joint {j + 1}")
-            axes[1].plot(t, log["qd_ref"][s, j] / limits.qd_max[j], color=colour, lw=1,
-                         label=f"joint {j + 1}")
-        if "q" in log:
-            axes[0].plot(t, (log["q"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
-                         ":", color=colour, lw=1)
-            axes[1].plot(t, log["qd"][s, j] / limits.qd_max[j], ":", color=colour, lw=1)
-    for i, ax in enumerate(axes):
-        ax.axhline(1.0, color="r", lw=1)
-        ax.axhline(-1.0, color="r", lw=1)
-        ax.set_ylim(-1.1, 1.1)
-        _shade_tissue(ax, t, in_tissue)
-        _mark_refusal(ax, refusal, label=i == 1)
-    if refusal:  # a legend of the refusal marks alone (the joints have theirs above)
-        handles, labels = axes[1].get_legend_handles_labels()
-        marks = [(h, lbl) for h, lbl in zip(handles, labels, strict=True)
-                 if not lbl.startswith("joint")]
-        axes[1].legend(*zip(*marks, strict=True), fontsize=7, loc="lower left")
-    axes[0].set_ylabel("(q - q_mid) / half range")
-    axes[1].set_ylabel("qd / qd_max")
-    axes[1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=7, ncol=7, loc="lower center")
-    axes[0].set_title("joint positions and velocities against the Franka limits (red); "
-                      + ("solid q_ref, dotted simulated" if "q" in log
-                         else "q_ref (nothing simulated)"))
-    fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
-    written.append(_save(plt, fig, out_dir / "joints.png"))
+    if "joints.png" in figures:
+        limits = PANDA_JOINT_LIMITS
+        fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for j in range(7):
+            colour = colours[j % len(colours)]
+            if "q_ref" in log:
+                axes[0].plot(t, (log["q_ref"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
+                             color=colour, lw=1, label=f"joint {j + 1}")
+                axes[1].plot(t, log["qd_ref"][s, j] / limits.qd_max[j], color=colour, lw=1,
+                             label=f"joint {j + 1}")
+            if "q" in log:
+                axes[0].plot(t, (log["q"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
+                             ":", color=colour, lw=1)
+                axes[1].plot(t, log["qd"][s, j] / limits.qd_max[j], ":", color=colour, lw=1)
+        for i, ax in enumerate(axes):
+            ax.axhline(1.0, color="r", lw=1)
+            ax.axhline(-1.0, color="r", lw=1)
+            ax.set_ylim(-1.1, 1.1)
+            _shade_tissue(ax, t, in_tissue)
+            _mark_refusal(ax, refusal, label=i == 1)
+        if refusal:  # a legend of the refusal marks alone (the joints have theirs above)
+            handles, labels = axes[1].get_legend_handles_labels()
+            marks = [(h, lbl) for h, lbl in zip(handles, labels, strict=True)
+                     if not lbl.startswith("joint")]
+            axes[1].legend(*zip(*marks, strict=True), fontsize=7, loc="lower left")
+        axes[0].set_ylabel("(q - q_mid) / half range")
+        axes[1].set_ylabel("qd / qd_max")
+        axes[1].set_xlabel("t [s]")
+        axes[0].legend(fontsize=7, ncol=7, loc="lower center")
+        axes[0].set_title("joint positions and velocities against the Franka limits (red); "
+                          + ("solid q_ref, dotted simulated" if "q" in log
+                             else "q_ref (nothing simulated)"))
+        fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
+        written.append(_save(plt, fig, out_dir / "joints.png"))
 
     # 4. Sensor force and torque.
-    if "force" in log:
+    if "force" in log and "force.png" in figures:
         fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
         for i, axis in enumerate("xyz"):
             axes[0].plot(t, log["force"][s, i], lw=1, label=f"F{axis}")
@@ -190,7 +219,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = 2
         written.append(_save(plt, fig, out_dir / "force.png"))
 
     # 5. Reach margins along q_ref.
-    if "sigma_min" in log:
+    if "sigma_min" in log and "margins.png" in figures:
         written.append(_plot_margins(plt, log, s, t, in_tissue, refusal,
                                      out_dir / "margins.png"))
     return written
