@@ -197,6 +197,7 @@ class PinocchioQPBackend:
         self._uniform_cost = s.position_cost == s.orientation_cost
         self._scale = 1.0 / s.position_cost**2 if self._uniform_cost else 1.0
         self._cost = np.array([s.position_cost] * 3 + [s.orientation_cost] * 3)  # C
+        self._cost_column = self._cost[:, None]
         # c_post² + λ (scaled) [cost²]: the constant part of H's diagonal, as r² in M.
         self._posture_cost2 = self._scale * s.posture_cost**2  # c_post²
         self._diagonal_root = float(np.sqrt(self._posture_cost2 + self._scale * s.damping))  # r
@@ -214,6 +215,7 @@ class PinocchioQPBackend:
         # solves in place (the Cholesky factor overwrites P[:7], Δq overwrites P[7]).
         self._gram_factor = np.zeros((8, 13))  # M
         self._jac_t = self._gram_factor[:7, :6]  # (C J)ᵀ
+        self._jac_block = self._jac_t.T  # C J (6×7 view: Pinocchio's J copies in directly)
         self._gram_rows_t = self._gram_factor[:7].T  # M[:7]ᵀ (13×7 view)
         self._task_row = self._gram_factor[7]  # [C δ, (c² g / r) (q_post − q)]
         self._delta = self._task_row[:6]  # C δ [m, rad] (C = I with uniform costs)
@@ -308,9 +310,9 @@ class PinocchioQPBackend:
         delta = self._delta
         self._weights.dot(self._stack, self._task_row)  # (out positional: faster)
         if self._uniform_cost:
-            self._jac_t[:] = jac.T
+            self._jac_block[:] = jac
         else:
-            _multiply(jac.T, self._cost, self._jac_t)
+            _multiply(jac, self._cost_column, self._jac_block)
             _multiply(delta, self._cost, delta)
         mu = self._mu  # (the dot returns a scalar copy: use the 0-d array itself)
         delta.dot(delta, mu)
