@@ -16,8 +16,8 @@ from dataclasses import fields
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from cutctl.motion import quaternions
 from cutctl.robot.limits import CartesianLimits
 from cutctl.spatial import FloatArray
 
@@ -53,9 +53,10 @@ def finite_difference_rates(position: FloatArray, quaternion: FloatArray,
         quaternion: (M, 4) orientations (w, x, y, z).
         dt: Sampling period [s].
     """
-    rotations = Rotation.from_quat(np.asarray(quaternion), scalar_first=True)
+    unit = quaternions.normalize(quaternion)
     velocity = np.diff(position, axis=0) / dt
-    angular_velocity = (rotations[1:] * rotations[:-1].inv()).as_rotvec() / dt
+    angular_velocity = quaternions.to_rotvec(
+        quaternions.multiply(unit[1:], quaternions.conjugate(unit[:-1]))) / dt
     acceleration = np.diff(velocity, axis=0) / dt
     angular_acceleration = np.diff(angular_velocity, axis=0) / dt
     return CartesianRates(

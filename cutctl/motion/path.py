@@ -7,7 +7,8 @@ Two kinds of path, evaluated the same way (:class:`PathSample`):
   reproduces its nominal timing. Position: C2 cubic spline (not-a-knot).
   Orientation: cubic in the rotation vector per interval with continuous angular rate
   and acceleration (the construction of scipy's ``RotationSpline``). Both are the numpy
-  splines of :mod:`cutctl.motion.splines` (no ``scipy.interpolate`` at start-up).
+  splines of :mod:`cutctl.motion.splines`, the rotations :mod:`cutctl.motion.quaternions`
+  (no ``scipy.interpolate`` or ``scipy.spatial`` imported by this module).
 * :class:`LinearPath`, a straight segment between two poses for approach and
   retract, s = u ∈ [0, 1]: p(u) = p0 + u (p1 − p0), R(u) = exp(u [θk]×) R0
   (slerp, rotating about a fixed axis of the phantom frame).
@@ -26,9 +27,9 @@ from __future__ import annotations
 from typing import NamedTuple, Protocol
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from cutctl.errors import InputError
+from cutctl.motion import quaternions
 from cutctl.motion.splines import RotationCubic, not_a_knot_spline
 from cutctl.spatial import FloatArray
 from cutctl.trajectory import Trajectory
@@ -91,9 +92,7 @@ class SplinePath:
             raise InputError("SplinePath: t must be (N,) strictly increasing with N >= 2")
         self._t = t
         self._position = not_a_knot_spline(t, np.asarray(position, dtype=np.float64))
-        rotations = Rotation.from_quat(np.asarray(quaternion, dtype=np.float64),
-                                       scalar_first=True)
-        self._rotation = RotationCubic(t, rotations)
+        self._rotation = RotationCubic(t, np.asarray(quaternion, dtype=np.float64))
 
     @classmethod
     def from_trajectory(cls, trajectory: Trajectory) -> SplinePath:
@@ -124,8 +123,8 @@ class SplinePath:
         """
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, self.s_end)
         # Body-frame angular rate [rad/s] and acceleration [rad/s^2].
-        rotation, omega_body, domega_body = self._rotation.evaluate(s)
-        matrices = rotation.as_matrix()
+        quaternion, omega_body, domega_body = self._rotation.evaluate(s)
+        matrices = quaternions.to_matrix(quaternion)
         position = self._position.derivatives(s, 3 if order >= 3 else 2)
         zeros = np.zeros((s.shape[0], 3))
         d3p = zeros
@@ -142,7 +141,7 @@ class SplinePath:
         return PathSample(
             s=s,
             position=position[0],
-            quaternion=rotation.as_quat(scalar_first=True),
+            quaternion=quaternion,
             dp_ds=position[1],
             d2p_ds2=position[2],
             d3p_ds3=d3p,
@@ -169,12 +168,12 @@ class LinearPath:
                  end_position: FloatArray, end_quaternion: FloatArray) -> None:
         self.start_position = np.asarray(start_position, dtype=np.float64).reshape(3)
         self.end_position = np.asarray(end_position, dtype=np.float64).reshape(3)
-        self._start_rotation = Rotation.from_quat(np.asarray(start_quaternion, np.float64),
-                                                  scalar_first=True)
-        end_rotation = Rotation.from_quat(np.asarray(end_quaternion, np.float64),
-                                          scalar_first=True)
+        self._start_quaternion = quaternions.normalize(np.asarray(start_quaternion,
+                                                                  np.float64).reshape(4))
+        end = quaternions.normalize(np.asarray(end_quaternion, np.float64).reshape(4))
         self.displacement = self.end_position - self.start_position  # [m]
-        self.rotation_vector = (end_rotation * self._start_rotation.inv()).as_rotvec()  # [rad]
+        self.rotation_vector = quaternions.to_rotvec(  # [rad]
+            quaternions.multiply(end, quaternions.conjugate(self._start_quaternion)))
 
     @property
     def s_end(self) -> float:
@@ -195,12 +194,13 @@ class LinearPath:
         """Pose and derivatives at u = ``s`` (clipped into [0, 1]); ``order`` is ignored."""
         u = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, 1.0)
         n = u.shape[0]
-        rotation = Rotation.from_rotvec(u[:, None] * self.rotation_vector) * self._start_rotation
+        quaternion = quaternions.multiply(
+            quaternions.from_rotvec(u[:, None] * self.rotation_vector), self._start_quaternion)
         zeros = np.zeros((n, 3))
         return PathSample(
             s=u,
             position=self.start_position + u[:, None] * self.displacement,
-            quaternion=rotation.as_quat(scalar_first=True),
+            quaternion=quaternion,
             dp_ds=np.tile(self.displacement, (n, 1)),
             d2p_ds2=zeros,
             d3p_ds3=zeros,

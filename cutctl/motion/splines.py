@@ -39,15 +39,11 @@ system is block diagonally dominant (diagonal 4 (1/h_{i−1} + 1/h_i), off-diago
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import NDArray
 
+from cutctl.motion import quaternions
 from cutctl.spatial import FloatArray
-
-if TYPE_CHECKING:
-    from scipy.spatial.transform import Rotation
 
 # Below this rotation angle [rad] the coefficients k, k1, k2, k3 are Taylor series.
 _SMALL_ANGLE = 1e-4
@@ -276,14 +272,15 @@ class RotationCubic:
 
     Args:
         t: (N,) knots [s], strictly increasing, N >= 2.
-        rotations: N scipy ``Rotation`` objects, the orientations at the knots.
+        quaternion: (N, 4) orientations (w, x, y, z) at the knots (normalised here).
     """
 
-    def __init__(self, t: FloatArray, rotations: Rotation) -> None:
+    def __init__(self, t: FloatArray, quaternion: FloatArray) -> None:
         self.knots = np.asarray(t, dtype=np.float64)
-        self.rotations = rotations
+        self.quaternion = quaternions.normalize(quaternion)
         h = np.diff(self.knots)
-        steps = (rotations[:-1].inv() * rotations[1:]).as_rotvec()  # ρ_i [rad]
+        steps = quaternions.to_rotvec(quaternions.multiply(  # ρ_i [rad]
+            quaternions.conjugate(self.quaternion[:-1]), self.quaternion[1:]))
         rates = steps / h[:, None]  # ω at t_0 … t_{N−2}, first guess [rad/s]
         if self.knots.shape[0] == 2:
             end_derivatives = rates
@@ -330,15 +327,14 @@ class RotationCubic:
         end_derivatives = _matvec(to_rotvec_dot, ahead)
         return np.vstack([first, ahead[:-1]]), end_derivatives
 
-    def evaluate(self, t: FloatArray) -> tuple[Rotation, FloatArray, FloatArray]:
-        """(R(t), ω(t) [rad/s], ω̇(t) [rad/s²]) at the (n,) ``t``, ω and ω̇ in the body frame."""
-        from scipy.spatial.transform import Rotation
-
+    def evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(q(t) (n, 4) (w, x, y, z), ω(t) [rad/s], ω̇(t) [rad/s²]) at the (n,) ``t``,
+        ω and ω̇ in the body frame."""
         t = np.asarray(t, dtype=np.float64)
         index, _ = self.rotvec.piece(t)
         r, r_dot, r_ddot = self.rotvec.derivatives(t, 2)
         to_rate = rate_matrix(r)
-        rotation = self.rotations[index] * Rotation.from_rotvec(r)
+        rotation = quaternions.multiply(self.quaternion[index], quaternions.from_rotvec(r))
         return (rotation, _matvec(to_rate, r_dot),
                 _matvec(to_rate, r_ddot) + _rate_quadratic_term(r, r_dot))
 

@@ -15,6 +15,7 @@ from cutctl.motion.splines import (
     rate_matrix,
     solve_block_tridiagonal,
 )
+from cutctl.spatial import quaternion_angle_between
 
 SIZES = (2, 3, 4, 5, 8, 61)
 
@@ -55,10 +56,13 @@ def test_rotation_spline_equals_scipy_rotation_spline(n: int) -> None:
     rng = np.random.default_rng(100 + n)
     t = _knots(rng, n)
     rotations = _rotations(rng, n)
-    reference, spline = RotationSpline(t, rotations), RotationCubic(t, rotations)
+    spline = RotationCubic(t, rotations.as_quat(scalar_first=True))
+    reference = RotationSpline(t, rotations)
     s = _where(rng, t)
-    rotation, rate, acceleration = spline.evaluate(s)
-    assert np.max(np.abs(rotation.as_matrix() - reference(s).as_matrix())) < 1e-12
+    quaternion, rate, acceleration = spline.evaluate(s)
+    # The same quaternions, signs included (scipy's products, normalised the same way).
+    np.testing.assert_allclose(quaternion, reference(s).as_quat(scalar_first=True),
+                               rtol=0.0, atol=1e-12)
     assert _relative(rate, reference(s, 1)) < 1e-12
     assert _relative(acceleration, reference(s, 2)) < 1e-12
     np.testing.assert_array_equal(spline.angular_acceleration(s), acceleration)
@@ -70,8 +74,9 @@ def test_splines_interpolate_the_knots() -> None:
     y = rng.normal(size=(20, 3))
     np.testing.assert_allclose(not_a_knot_spline(t, y)(t), y, atol=1e-13)
     rotations = _rotations(rng, 20)
-    at_knots = RotationCubic(t, rotations).evaluate(t)[0]
-    assert np.max((at_knots * rotations.inv()).magnitude()) < 1e-12
+    at_knots = RotationCubic(t, rotations.as_quat(scalar_first=True)).evaluate(t)[0]
+    assert np.max(quaternion_angle_between(at_knots,
+                                           rotations.as_quat(scalar_first=True))) < 1e-12
 
 
 def test_derivatives_match_central_differences() -> None:
@@ -79,7 +84,7 @@ def test_derivatives_match_central_differences() -> None:
     rng = np.random.default_rng(3)
     t = _knots(rng, 12)
     spline = not_a_knot_spline(t, rng.normal(size=(12, 3)))
-    rotation_spline = RotationCubic(t, _rotations(rng, 12))
+    rotation_spline = RotationCubic(t, _rotations(rng, 12).as_quat(scalar_first=True))
     s = 0.5 * (t[:-1] + t[1:])
     h = 1e-6
     for derivative in range(3):
@@ -87,7 +92,8 @@ def test_derivatives_match_central_differences() -> None:
         assert _relative(difference, spline(s, derivative + 1)) < 1e-6
     lo, at, hi = (rotation_spline.evaluate(s + d) for d in (-h, 0.0, h))
     # Body rate: R(s)ᵀ R(s + h) ≈ exp(h [ω]×).
-    body_rate = ((lo[0].inv() * hi[0]).as_rotvec()) / (2 * h)
+    body_rate = (Rotation.from_quat(lo[0], scalar_first=True).inv()
+                 * Rotation.from_quat(hi[0], scalar_first=True)).as_rotvec() / (2 * h)
     assert _relative(body_rate, at[1]) < 1e-6
     assert _relative((hi[1] - lo[1]) / (2 * h), at[2]) < 1e-6
 
@@ -95,7 +101,7 @@ def test_derivatives_match_central_differences() -> None:
 def test_angular_acceleration_is_continuous_at_the_knots() -> None:
     rng = np.random.default_rng(11)
     t = _knots(rng, 15)
-    spline = RotationCubic(t, _rotations(rng, 15))
+    spline = RotationCubic(t, _rotations(rng, 15).as_quat(scalar_first=True))
     eps = 1e-9
     before, after = spline.evaluate(t[1:-1] - eps), spline.evaluate(t[1:-1] + eps)
     scale = np.max(np.abs(before[2]))
