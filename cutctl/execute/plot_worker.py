@@ -5,8 +5,9 @@ processes, started before the execution and so warm by the time the log exists.
 imported and before it plans (the children inherit numpy, scipy, mujoco, pinocchio
 and cutctl already loaded; this module itself imports the standard library only). A
 child imports matplotlib and PIL and loads the fonts, text layout, mathtext parser and
-PNG encoder (:func:`cutctl.report.plots.warm_up`) while the parent plans, runs the IK
-and simulates; a child that renders the keyframe strip also makes its OpenGL context
+PNG encoder (:func:`cutctl.report.plots.warm_up`), and lays out its empty figures
+(:func:`cutctl.report.plots.figures_ahead`), while the parent plans, runs the IK and
+simulates; a child that renders the keyframe strip also makes its OpenGL context
 and the renderer of the default scene (:func:`cutctl.render.keyframes.warm_renderer`).
 Once the log exists the parent hands each child its part: the figures' samples (every
 ``stride``-th, the samples the figures draw: ~1/20 of the log through the pipe) and,
@@ -50,28 +51,31 @@ WORKER_JOBS: tuple[tuple[tuple[str, ...], bool], ...] = (
 )
 
 
-def _warm(figures: tuple[str, ...], keyframes: bool) -> Any:
-    """Import and warm what this child draws; returns the warm keyframe renderer."""
+def _warm(figures: tuple[str, ...], keyframes: bool) -> tuple[Any, Any]:
+    """Import and warm what this child draws: (its empty figures made ahead, its
+    keyframe renderer), each None if it draws none."""
+    ahead = renderer = None
     if figures:
-        from cutctl.report.plots import warm_up
+        from cutctl.report.plots import figures_ahead, warm_up
 
         warm_up()
+        ahead = figures_ahead(figures)
     if keyframes:
         from cutctl.render.keyframes import warm_renderer
 
-        return warm_renderer()
-    return None
+        renderer = warm_renderer()
+    return ahead, renderer
 
 
 def _serve(connection: Connection, parent_end: Connection, figures: tuple[str, ...],
            keyframes: bool) -> None:
     """Child: warm up, then draw one request and report back."""
     parent_end.close()  # so that the parent's exit is an EOF here
-    renderer = None
+    ahead = renderer = None
     failure: BaseException | None = None
     failure_text = ""
     try:
-        renderer = _warm(figures, keyframes)
+        ahead, renderer = _warm(figures, keyframes)
     except BaseException as exc:  # reported on the request
         failure, failure_text = exc, traceback.format_exc()
     try:
@@ -88,7 +92,7 @@ def _serve(connection: Connection, parent_end: Connection, figures: tuple[str, .
             from cutctl.report.plots import plot_execution
 
             paths += plot_execution(plot_log, Path(out_dir), stride=1, refusal=refusal,
-                                    figures=figures)
+                                    figures=figures, ahead=ahead)
         if keyframes:
             from cutctl.render.keyframes import keyframes_output
 

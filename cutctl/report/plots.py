@@ -30,21 +30,44 @@ PLOT_LOG_KEYS = ("t", "in_tissue", "pose_cmd", "pose_ik", "pose_sim", "q_ref", "
                  "joint_limit_margin")
 
 
+# Each figure's grid of axes (rows, columns) and size [in]; every grid shares its x axis.
+FIGURE_LAYOUTS: dict[str, tuple[int, int, tuple[float, float]]] = {
+    "blade_pose.png": (3, 2, (11, 7)), "tracking_error.png": (2, 1, (10, 6)),
+    "joints.png": (2, 1, (10, 7)), "force.png": (2, 1, (10, 6)), "margins.png": (3, 1, (10, 7)),
+}
+
+
 class _Figures:
     """The part of pyplot the plots use, on bare ``matplotlib.figure.Figure`` objects:
-    no pyplot import, no figure manager, no GUI backend; ``savefig`` renders with Agg."""
+    no pyplot import, no figure manager, no GUI backend; ``savefig`` renders with Agg.
 
-    def __init__(self) -> None:
+    Args:
+        ahead: Files of :data:`FIGURE_LAYOUTS` whose empty figure (the axes laid out,
+            nothing drawn) is made now, for :meth:`layout` to hand out later.
+    """
+
+    def __init__(self, ahead: Collection[str] = ()) -> None:
         import matplotlib
         from matplotlib.figure import Figure
 
         self.rcParams = matplotlib.rcParams
         self._figure = Figure
+        self._ahead = {name: self.subplots(*FIGURE_LAYOUTS[name][:2],
+                                           figsize=FIGURE_LAYOUTS[name][2], sharex=True)
+                       for name in ahead}
 
     def subplots(self, nrows: int, ncols: int, figsize: tuple[float, float],
                  sharex: bool = False) -> tuple[Any, Any]:
         fig = self._figure(figsize=figsize)
         return fig, fig.subplots(nrows, ncols, sharex=sharex)
+
+    def layout(self, name: str) -> tuple[Any, Any]:
+        """(figure, axes) of ``name`` laid out per :data:`FIGURE_LAYOUTS`: the one made
+        ahead if any (once), else a new one."""
+        if name in self._ahead:
+            return self._ahead.pop(name)
+        rows, columns, size = FIGURE_LAYOUTS[name]
+        return self.subplots(rows, columns, figsize=size, sharex=True)
 
     def close(self, fig: Any) -> None:
         """Nothing to release: the figure is not registered anywhere."""
@@ -52,6 +75,13 @@ class _Figures:
 
 def _pyplot() -> _Figures:
     return _Figures()
+
+
+def figures_ahead(figures: Collection[str]) -> _Figures:
+    """The empty figures of ``figures`` made now (matplotlib imported), to pass to
+    :func:`plot_execution` as ``ahead`` later: the same figures, with the cost of laying
+    out their axes (~15 % of drawing them) paid before the log exists."""
+    return _Figures(ahead=figures)
 
 
 def warm_up() -> None:
@@ -96,7 +126,8 @@ def _mark_refusal(ax, refusal: Mapping[str, Any] | None,  # type: ignore[no-unty
 
 def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = PLOT_STRIDE,
                    refusal: Mapping[str, Any] | None = None,
-                   figures: Collection[str] = PLOT_FILES) -> list[Path]:
+                   figures: Collection[str] = PLOT_FILES,
+                   ahead: _Figures | None = None) -> list[Path]:
     """Write the execution figures into ``out_dir``; returns their paths.
 
     Args:
@@ -106,8 +137,9 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
         refusal: ``{"time_s", "onset_s", "label"}`` of a refusal to mark, or None.
         figures: The files (of :data:`PLOT_FILES`) to draw; each is drawn the same
             whichever others are drawn with it.
+        ahead: Figures made ahead by :func:`figures_ahead` (used once each).
     """
-    plt = _pyplot()
+    plt = ahead or _pyplot()
     s = slice(None, None, stride)
     t = log["t"][s]
     in_tissue = log["in_tissue"][s] if "in_tissue" in log else np.zeros(len(t), bool)
@@ -118,7 +150,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
 
     # 1. Blade position and orientation.
     if "blade_pose.png" in figures:
-        fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+        fig, axes = plt.layout("blade_pose.png")
         for key, label, style in sources:
             pose = log[key][s]
             roll, pitch, yaw = quaternion_to_euler(pose[:, 3:])
@@ -141,7 +173,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
 
     # 2. Tracking errors.
     if "tracking_error.png" in figures:
-        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        fig, axes = plt.layout("tracking_error.png")
         for key, label in (("pose_ik", "IK vs commanded"), ("pose_sim", "simulated vs commanded")):
             if key not in log:
                 continue
@@ -166,7 +198,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
     # 3. Joints against their limits, as fractions of the limits (1 = at the limit).
     if "joints.png" in figures:
         limits = PANDA_JOINT_LIMITS
-        fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+        fig, axes = plt.layout("joints.png")
         colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
         for j in range(7):
             colour = colours[j % len(colours)]
@@ -202,7 +234,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
 
     # 4. Sensor force and torque.
     if "force" in log and "force.png" in figures:
-        fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        fig, axes = plt.layout("force.png")
         for i, axis in enumerate("xyz"):
             axes[0].plot(t, log["force"][s, i], lw=1, label=f"F{axis}")
             axes[1].plot(t, log["torque"][s, i], lw=1, label=f"T{axis}")
@@ -234,7 +266,7 @@ def _plot_margins(plt, log: Mapping[str, np.ndarray], s: slice,  # type: ignore[
         SINGULAR_SIGMA_M,
     )
 
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    fig, axes = plt.layout("margins.png")
     for ax, key, scale, threshold, label in (
             (axes[0], "sigma_min", 1.0, SINGULAR_SIGMA_M,
              "manipulability\nsigma_min(J) [m/rad]"),
