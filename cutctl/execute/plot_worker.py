@@ -36,6 +36,7 @@ interpreter's exit terminates it if it still runs.
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import traceback
 from collections.abc import Mapping
 from multiprocessing.connection import Connection
@@ -67,9 +68,21 @@ def _warm(figures: tuple[str, ...], keyframes: bool) -> tuple[Any, Any]:
     return ahead, renderer
 
 
+def _reply(connection: Connection, message: tuple[Any, ...]) -> None:
+    """Send ``message`` to the parent, unless it stopped listening (it was interrupted
+    or failed, and has its own error to report)."""
+    try:
+        connection.send(message)
+    except (BrokenPipeError, ConnectionResetError):
+        pass
+
+
 def _serve(connection: Connection, parent_end: Connection, figures: tuple[str, ...],
            keyframes: bool) -> None:
     """Child: warm up, then draw one request and report back."""
+    # Ctrl-C is the parent's to handle (it ends the run; this child then sees an EOF or
+    # is terminated at the parent's exit), not a traceback from here as well.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent_end.close()  # so that the parent's exit is an EOF here
     ahead = renderer = None
     failure: BaseException | None = None
@@ -98,13 +111,13 @@ def _serve(connection: Connection, parent_end: Connection, figures: tuple[str, .
 
             paths += keyframes_output(keyframe_log, report, Path(out_dir), renderer=renderer)
             keyframes_s = report.get("timing", {}).get("stages", {}).get("keyframes_s")
-        connection.send(("ok", [str(p) for p in paths], keyframes_s))
+        _reply(connection, ("ok", [str(p) for p in paths], keyframes_s))
     except BaseException as exc:  # raised again in the parent
         text = failure_text or traceback.format_exc()
         try:
-            connection.send(("error", exc, text))
+            _reply(connection, ("error", exc, text))
         except Exception:  # an exception that does not pickle
-            connection.send(("error", None, text))
+            _reply(connection, ("error", None, text))
     finally:
         if renderer is not None:
             renderer.close()
@@ -130,6 +143,7 @@ class OutputWorker:
         self._process.start()
         child_end.close()
         self._submitted = False
+        self._collected = False
 
     def submit(self, log: Mapping[str, Any], report: Mapping[str, Any], out_dir: Path,
                refusal: Mapping[str, Any] | None, stride: int) -> None:
@@ -158,6 +172,7 @@ class OutputWorker:
                                " before writing its files") from None
         finally:
             self._connection.close()
+        self._collected = True
         self._process.join()
         if status == "ok":
             return [Path(p) for p in payload], extra
@@ -167,10 +182,11 @@ class OutputWorker:
         raise RuntimeError(f"an output worker failed:\n{extra}")
 
     def close(self) -> None:
-        """Stop the child: at once if it was given nothing to do (a run that ends before
-        its outputs, or without a log); after :meth:`collect`, nothing is left to stop."""
+        """Stop the child: at once unless :meth:`collect` has its answer (a run that
+        ends before its outputs or without a log, or the parent failed or was
+        interrupted while it drew); after :meth:`collect`, nothing is left to stop."""
         self._connection.close()
-        if not self._submitted and self._process.is_alive():
+        if not self._collected and self._process.is_alive():
             self._process.terminate()
         self._process.join()
 
