@@ -12,6 +12,7 @@ shared library (no Python C API, no MuJoCo header: :mod:`cutctl.sim.fastloop` lo
 with ctypes and hands it MuJoCo's functions). ``-ffp-contract=off`` keeps every multiply
 and add separate, as in the Python tick it transcribes. It is optional: without a C
 compiler the package installs and runs the Python loop.
+The IK step after Pinocchio's kinematics (``cutctl/ik/_ik_step.c``) is built the same way.
 
 Everything else is in pyproject.toml.
 """
@@ -42,5 +43,8 @@ class BuildPyWithAssets(build_py):
 FAST_LOOP = Extension("cutctl.sim._fastloop", sources=["cutctl/sim/_fastloop.c"],
                       extra_compile_args=["-O2", "-ffp-contract=off", "-std=c11"],
                       libraries=["m"], optional=True)
+IK_STEP = Extension("cutctl.ik._ik_step", sources=["cutctl/ik/_ik_step.c"],
+                    extra_compile_args=["-O2", "-ffp-contract=off", "-std=c11"],
+                    libraries=["m"], optional=True)
 
-setup(cmdclass={"build_py": BuildPyWithAssets}, ext_modules=[FAST_LOOP])
+setup(cmdclass={"build_py": BuildPyWithAssets}, ext_modules=[FAST_LOOP, IK_STEP])

@@ -316,6 +316,7 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     ik_errors = pose_errors(pose_cmd, pose_ik)
     report["ik"] = {"backend": options.ik_backend, **error_stats(ik_errors),
                     "solve_us": _stats_us(np.asarray(ik.solve_us, dtype=float)),
+                    "kernel": ik.kernel,  # the step that ran: "c" or "python"
                     "tolerance": {"position_mm": options.ik_position_tolerance_m * 1e3,
                                   "orientation_deg": float(np.degrees(
                                       options.ik_orientation_tolerance_rad))}}

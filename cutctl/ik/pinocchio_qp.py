@@ -60,11 +60,20 @@ next tick (twist V*_{k+1}):
   the joint is then pushed back towards the band by the fraction g_lim of its excess
   per tick, at no more than s·qd_max.
 * ``q_{k+1} = q_k + Δq``.
+
+The compiled step (:mod:`cutctl.ik.step_kernel`, ``cutctl/ik/_ik_step.c``) does all of
+this after Pinocchio's ``computeFrameJacobian`` in one C call: the same error, log3,
+δ, μ, normal equations, Cholesky solve, box check and update; only when a bound is
+active does it hand H, the gradient and the box back for daqp/OSQP here. It runs when
+built (``kernel`` = None) unless ``CUTCTL_IK_KERNEL=python``; :attr:`PinocchioQPBackend.
+kernel` says which step ran. The Python step below is the reference it is tested
+against (tests/ik/test_ik_kernel.py).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import daqp
 import numpy as np
@@ -72,6 +81,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv as _dposv
 
 from cutctl.errors import InputError, SolverError
+from cutctl.ik import step_kernel
 from cutctl.ik.base import IKSettings, PoseTarget, check_configuration
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import FloatArray
@@ -169,15 +179,23 @@ class PinocchioQPBackend:
     Args:
         panda: The Pinocchio model (read only; the backend owns its own ``Data``).
         settings: IK tuning; ``settings.solver`` is "daqp" or "osqp".
+        kernel: Run the step after the kinematics in C (:mod:`cutctl.ik.step_kernel`):
+            None = when built and not ``CUTCTL_IK_KERNEL=python``, True = required,
+            False = the Python step.
 
     Attributes:
         fallbacks: Steps whose unconstrained minimiser left the box, so that the QP
             solver was called (counted since construction).
+        kernel: "c" (the compiled step) or "python".
+
+    Raises:
+        RuntimeError: ``kernel`` is True and the compiled step is not built.
     """
 
     name = "pinocchio"
 
-    def __init__(self, panda: PandaModel, settings: IKSettings | None = None) -> None:
+    def __init__(self, panda: PandaModel, settings: IKSettings | None = None,
+                 kernel: bool | None = None) -> None:
         self.settings = settings or IKSettings()
         self.solver = self.settings.solver
         s = self.settings
@@ -259,6 +277,20 @@ class PinocchioQPBackend:
         self._pose = pose  # keeps the views' owner alive
         self._p_view = pose.translation
         self._rot_view_t = pose.rotation.T
+        use_kernel = step_kernel.available() if kernel is None else kernel
+        if use_kernel and not step_kernel.built():
+            raise RuntimeError("cutctl.ik._ik_step is not built")
+        self._kernel: step_kernel.StepKernel | None = None
+        self.kernel = "python"
+        if use_kernel:
+            self._kernel = step_kernel.StepKernel(self._q, self._step, self._p_view,
+                                                  pose.rotation)
+            self._kernel.set_constants(
+                cost=self._cost, uniform=self._uniform_cost, q_low=self._q_low,
+                q_high=self._q_high, q_posture=self._q_posture,
+                feedback_gain=s.feedback_gain, diagonal_root=self._diagonal_root,
+                lm=self._lm, limit_gain=s.limit_gain)
+            self.kernel = "c"
         self.reset(panda.q_home)
 
     # ----------------------------------------------------------------- public API
@@ -289,9 +321,46 @@ class PinocchioQPBackend:
             current[3:] = target.angular_velocity
         self._step[:] = 0.0
         self._clearance = -1.0
+        if self._kernel is not None:
+            self._kernel.reset(self._p_ref, self._rot_ref, current[:3], current[3:6])
+
+    def trajectory_stepper(self, positions: FloatArray, rotations: FloatArray,
+                           linear_velocities: FloatArray, angular_velocities: FloatArray,
+                           q_out: FloatArray, dt: float) -> Callable[[], None] | None:
+        """A step without arguments over the rows of a trajectory (compiled step only).
+
+        After :meth:`reset` to row 0 of these (M, …) arrays (C-contiguous float64), the
+        k-th call of the returned function makes the step towards row k and writes its q
+        into ``q_out[k]`` (M, 7): the same steps as ``step(row k, dt)``, without copying
+        a target or returning q. The arrays must stay unchanged until the next
+        :meth:`reset` (which ends the binding; so does :meth:`step`).
+
+        Returns:
+            The step function, or None when the Python step runs (then use :meth:`step`).
+        """
+        kernel = self._kernel
+        if kernel is None:
+            return None
+        if dt != self._dt:
+            self._set_dt(dt)
+        kernel.bind(positions, rotations, linear_velocities, angular_velocities, q_out)
+        jacobian = kernel.jacobian
+        frame_jacobian, model, data, q, frame_id = (_frame_jacobian, self._model, self._data,
+                                                    self._q, self._frame_id)
+        call, finish = kernel.call, self._finish_kernel_step
+
+        def advance() -> None:
+            jacobian[...] = frame_jacobian(model, data, q, frame_id, _LWA)
+            status = call()
+            if status:
+                finish(status)
+
+        return advance
 
     def step(self, target_next: PoseTarget, dt: float) -> FloatArray:
         """One tick of ``dt`` [s] towards ``target_next``; returns q (7,) [rad]."""
+        if self._kernel is not None:
+            return self._kernel_step(target_next, dt)
         if dt != self._dt:
             self._set_dt(dt)
         position, rotation, linear_velocity, angular_velocity = target_next
@@ -346,6 +415,41 @@ class PinocchioQPBackend:
         return q.copy()
 
     # ------------------------------------------------------------------ internals
+    def _kernel_step(self, target_next: PoseTarget, dt: float) -> FloatArray:
+        """The compiled step (the same tick as :meth:`step`'s Python body)."""
+        kernel = self._kernel
+        assert kernel is not None
+        if kernel.bound:
+            kernel.unbind()
+        if dt != self._dt:
+            self._set_dt(dt)
+        position, rotation, linear, angular = kernel.next_rows
+        position[:], rotation[:], linear[:], angular[:] = target_next
+        kernel.jacobian[...] = _frame_jacobian(self._model, self._data, self._q,
+                                               self._frame_id, _LWA)
+        status = kernel.call()
+        if status:
+            self._finish_kernel_step(status)
+        return self._q.copy()
+
+    def _finish_kernel_step(self, status: int) -> None:
+        """The compiled step left the box QP to Python (status 1) or ran out of target
+        rows (status -1)."""
+        kernel = self._kernel
+        assert kernel is not None
+        if status != 1:
+            raise InputError("IK: the bound trajectory has no target row left")
+        self._step[:] = self._box_qp(kernel.hessian, kernel.gradient, kernel.lower,
+                                     kernel.upper)
+        self._q += self._step
+        kernel.clearance = self._exact_clearance()
+        if kernel.bound:
+            kernel.q_out[kernel.last_row] = self._q
+
+    def _clearance_bound(self) -> float:
+        """The clearance bound the next step starts from [rad] (< 0: unknown)."""
+        return self._kernel.clearance if self._kernel is not None else self._clearance
+
     def _checked_step(self, info: int) -> None:
         """Take the step in ``self._step`` if the exact slacks say it is inside the box,
         else the QP solver's; then q += Δq and the exact clearance of the new q."""
@@ -366,7 +470,6 @@ class PinocchioQPBackend:
     def _solve_box_qp(self) -> FloatArray:
         """This tick's box QP by daqp (or OSQP), posed in joint velocities [rad/s] (better
         scaled for the solvers' absolute tolerances); returns Δq [rad], inside the box."""
-        self.fallbacks += 1
         dt = self._dt
         # H again (the Cholesky factor overwrote it), f = −rhs / dt, and the box.
         product = self._gram_factor.dot(self._gram_rows_t)  # M still holds this tick's
@@ -378,6 +481,13 @@ class PinocchioQPBackend:
                         self._step_max) / dt
         upper = np.clip(self.settings.limit_gain * (self._q_high - q), self._step_min,
                         self._step_max) / dt
+        return self._box_qp(hessian, gradient, lower, upper)
+
+    def _box_qp(self, hessian: FloatArray, gradient: FloatArray, lower: FloatArray,
+                upper: FloatArray) -> FloatArray:
+        """Δq [rad] of min ½ vᵀHv + fᵀv on lower ≤ v ≤ upper [rad/s] by daqp (or OSQP)."""
+        self.fallbacks += 1
+        dt = self._dt
         if self._osqp is None:
             velocity, _, exitflag, _ = daqp.solve(hessian, gradient, self._no_rows,
                                                   upper, lower, self._sense)
@@ -422,3 +532,7 @@ class PinocchioQPBackend:
         a[rows[2], _NV + 1:] = -identity
         a[rows[3], _NV] = self._step_max
         a[rows[3], _NV + 1:] = -identity
+        if self._kernel is not None:
+            self._kernel.set_dt(dt=dt, posture_rate=float(posture_rate),
+                                step_max=self._step_max, band_low=self._band_low,
+                                band_high=self._band_high, step_bound2=self._step_bound2)

@@ -44,6 +44,8 @@ class IKTrackingResult:
         backend: Backend name.
         solver: QP solver name.
         dt: Sample period [s].
+        kernel: The step that ran: "c" (the Pinocchio backend's compiled step) or
+            "python".
     """
 
     q_ref: FloatArray
@@ -56,6 +58,7 @@ class IKTrackingResult:
     backend: str
     solver: str
     dt: float
+    kernel: str = "python"
 
 
 def _check_array(name: str, value: FloatArray, shape: tuple[int, ...]) -> FloatArray:
@@ -144,16 +147,27 @@ def track_pose_trajectory(backend: IKBackend, positions: FloatArray, rotations: 
     solve_ns = np.empty(m - 1, dtype=np.int64)
     backend.reset(q_start, PoseTarget(positions[0], rotations[0], linear_velocities[0],
                                       angular_velocities[0]))
-    step = backend.step
     clock = time.perf_counter_ns
-    make_target = PoseTarget._make  # tuple.__new__ on the zipped rows (views)
-    rows = zip(positions[1:], rotations[1:], linear_velocities[1:], angular_velocities[1:],
-               strict=True)
-    for k, fields in enumerate(rows, start=1):
-        target = make_target(fields)
-        start = clock()
-        q_ref[k] = step(target, dt)
-        solve_ns[k - 1] = clock() - start
+    # The compiled Pinocchio step reads the targets by row and writes q_ref[k] itself
+    # (the same steps as step(target k, dt)); other backends take the targets one by one.
+    bind = getattr(backend, "trajectory_stepper", None)
+    advance = None if bind is None else bind(positions, rotations, linear_velocities,
+                                             angular_velocities, q_ref, dt)
+    if advance is not None:
+        for k in range(1, m):
+            start = clock()
+            advance()
+            solve_ns[k - 1] = clock() - start
+    else:
+        step = backend.step
+        make_target = PoseTarget._make  # tuple.__new__ on the zipped rows (views)
+        rows = zip(positions[1:], rotations[1:], linear_velocities[1:],
+                   angular_velocities[1:], strict=True)
+        for k, fields in enumerate(rows, start=1):
+            target = make_target(fields)
+            start = clock()
+            q_ref[k] = step(target, dt)
+            solve_ns[k - 1] = clock() - start
     solve_us = solve_ns * 1e-3
 
     fk_positions, fk_rotations = blade_poses(q_ref, panda)
@@ -169,6 +183,7 @@ def track_pose_trajectory(backend: IKBackend, positions: FloatArray, rotations: 
         backend=backend.name,
         solver=backend.solver,
         dt=float(dt),
+        kernel=str(getattr(backend, "kernel", "python")),
     )
 
 

@@ -116,7 +116,7 @@ def test_steps_across_the_limit_band_match_the_box_qp(panda: PandaModel, upper: 
         step = backend.step(targets[k], dt) - q
         expected = reference_step(panda, settings, q, targets[k - 1], targets[k], dt)
         np.testing.assert_allclose(step, expected, rtol=0.0, atol=1e-10)
-        assert backend._clearance <= backend._exact_clearance() + 1e-15
+        assert backend._clearance_bound() <= backend._exact_clearance() + 1e-15
         band_steps += backend._exact_clearance() < 0.0
     assert band_steps > 50  # the band was entered, and the limit gain held the joint
     assert backend.fallbacks > 0

@@ -1,0 +1,277 @@
+"""The compiled IK step: :mod:`cutctl.ik.pinocchio_qp`'s step after the kinematics, in C.
+
+``cutctl/ik/_ik_step.c`` (built with the package as ``cutctl.ik._ik_step``, a plain
+shared library: no Python C API) does in one call what the Python step does after
+Pinocchio's ``computeFrameJacobian``: the pose error with its log3, the task row δ
+and the posture term, μ, the 7×7 normal equations and their Cholesky solve, the box
+check (clearance bound or exact slacks) and ``q += Δq``. When a bound is active it
+returns 1 with H, the gradient and the box written, and the backend solves the box
+QP in Python (daqp or OSQP) as before. The Jacobian and the blade placement stay
+Pinocchio's: the backend copies the Jacobian into :attr:`StepKernel.jacobian`, and the
+kernel reads the placement in ``data.oMf`` through fixed pointers.
+
+:class:`StepKernel` holds the C structure (constants, pointers to the backend's
+preallocated arrays) and a prebuilt ``byref`` of it, so that a tick is one ctypes call
+of one argument (no ``argtypes``: ctypes passes the byref as is, 0.33 µs a call
+against 0.72 µs with a ``POINTER`` argtype). Targets come either from two-row buffers
+that :meth:`StepKernel.set_next` fills (the generic ``step(target, dt)``), or, for a
+whole trajectory, from the trajectory's own arrays read by row index
+(:meth:`StepKernel.bind`: no copy per tick, q written straight into the output rows).
+
+``CUTCTL_IK_KERNEL=python`` in the environment (read when a backend is built) forces
+the Python step (for comparisons); without the built library the Python step runs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.machinery
+import os
+from functools import lru_cache, partial
+from pathlib import Path
+
+import numpy as np
+
+from cutctl.spatial import FloatArray
+
+_NV = 7
+_p = ctypes.c_void_p
+_i64 = ctypes.c_int64
+_f64 = ctypes.c_double
+
+
+class IKStepStruct(ctypes.Structure):
+    """Mirror of ``IKStep`` in ``_ik_step.c`` (same fields, same order)."""
+
+    _fields_ = [
+        ("cost", _f64 * 6),
+        *[(name, _f64 * _NV) for name in ("q_low", "q_high", "band_low", "band_high",
+                                          "step_max", "q_posture")],
+        *[(name, _f64) for name in ("half_dt", "feedback_gain", "posture_rate",
+                                    "diagonal_root", "lm", "limit_gain", "dt", "step_bound2")],
+        ("uniform", _i64),
+        *[(name, _p) for name in ("jacobian", "position", "rotation", "target_position",
+                                  "target_rotation", "target_linear", "target_angular")],
+        ("rows", _i64), ("index", _i64), ("rolling", _i64),
+        *[(name, _p) for name in ("target_buffers", "q_out", "q", "step", "hessian", "gradient",
+                                  "lower", "upper", "error")],
+        ("clearance", _f64), ("mu", _f64), ("info", _i64),
+    ]
+
+
+@lru_cache(maxsize=1)
+def _library() -> ctypes.CDLL | None:
+    """The compiled step (None when the package was installed without it)."""
+    here = Path(__file__).resolve().parent
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = here / f"_ik_step{suffix}"
+        if path.is_file():
+            library = ctypes.CDLL(str(path))
+            # ik_step keeps no argtypes: the prebuilt byref goes through unconverted.
+            library.ik_step.restype = ctypes.c_int
+            library.ik_log3.argtypes = [_p, _p]
+            library.ik_log3.restype = None
+            size = library.ik_step_struct_size
+            size.restype = _i64
+            if size() != ctypes.sizeof(IKStepStruct):
+                raise RuntimeError(f"cutctl.ik._ik_step: struct IKStep is {size()} bytes in C, "
+                                   f"{ctypes.sizeof(IKStepStruct)} here (rebuild)")
+            return library
+    return None
+
+
+def built() -> bool:
+    """True if the compiled step is built (whatever ``CUTCTL_IK_KERNEL`` says)."""
+    return _library() is not None
+
+
+def available() -> bool:
+    """True if the compiled step is built and not switched off by
+    ``CUTCTL_IK_KERNEL=python``."""
+    if os.environ.get("CUTCTL_IK_KERNEL", "").lower() == "python":
+        return False
+    return built()
+
+
+def log3(rotation: FloatArray) -> FloatArray:
+    """The kernel's log3 of a (3, 3) rotation matrix: the rotation vector θ u [rad]
+    (as :func:`pinocchio.log3`; for tests).
+
+    Raises:
+        RuntimeError: The compiled step is not built.
+    """
+    library = _library()
+    if library is None:
+        raise RuntimeError("cutctl.ik._ik_step is not built")
+    matrix = np.ascontiguousarray(rotation, dtype=np.float64)
+    if matrix.shape != (3, 3):
+        raise ValueError(f"log3 needs a (3, 3) matrix, got {matrix.shape}")
+    out = np.zeros(3)
+    library.ik_log3(matrix.ctypes.data, out.ctypes.data)
+    return out
+
+
+def _address(array: np.ndarray) -> int:
+    if array.dtype != np.float64 or not array.flags.c_contiguous:
+        raise ValueError("the compiled IK step needs C-contiguous float64 arrays")
+    return int(array.ctypes.data)
+
+
+class StepKernel:
+    """The C structure of one backend and the arrays it points to.
+
+    Args:
+        q: The backend's configuration (7,) [rad] (moved in place).
+        step: The backend's Δq buffer (7,) [rad] (written every tick).
+        position: View of ``data.oMf[frame].translation`` (3,) (its buffer never moves).
+        rotation: View of ``data.oMf[frame].rotation`` (3, 3), column-major.
+
+    Attributes:
+        jacobian: (6, 7) buffer the caller copies Pinocchio's Jacobian into each tick.
+        hessian, gradient, lower, upper: The box QP when :meth:`call` returns 1
+            (H, −rhs/dt, the box / dt [rad/s]).
+        error: (6,) the pose error of the last tick [m, rad].
+        struct: The C structure; ``call`` passes it by reference.
+        call: ``call()`` runs one tick: 0 = q moved, 1 = the box QP is left to the
+            caller (q unchanged), -1 = no target row left.
+    """
+
+    def __init__(self, q: FloatArray, step: FloatArray, position: FloatArray,
+                 rotation: FloatArray) -> None:
+        library = _library()
+        if library is None:
+            raise RuntimeError("cutctl.ik._ik_step is not built")
+        if rotation.shape != (3, 3) or not rotation.flags.f_contiguous:
+            raise ValueError("the blade rotation view must be a column-major (3, 3) array")
+        if position.shape != (3,) or not position.flags.c_contiguous:
+            raise ValueError("the blade position view must be a contiguous (3,) array")
+        self._q, self._step = q, step  # kept alive with the struct's pointers
+        self._position, self._rotation = position, rotation
+        self.jacobian = np.zeros((6, _NV))
+        self.hessian = np.zeros((_NV, _NV))
+        self.gradient = np.zeros(_NV)
+        self.lower = np.zeros(_NV)
+        self.upper = np.zeros(_NV)
+        self.error = np.zeros(6)
+        # Two-row target buffers: position (2, 3), rotation (2, 3, 3), linear, angular.
+        self._buffers = np.zeros(36)
+        self.positions = self._buffers[0:6].reshape(2, 3)
+        self.rotations = self._buffers[6:24].reshape(2, 3, 3)
+        self.linear = self._buffers[24:30].reshape(2, 3)
+        self.angular = self._buffers[30:36].reshape(2, 3)
+        self.next_rows = (self.positions[1], self.rotations[1], self.linear[1], self.angular[1])
+        self._bound: tuple[np.ndarray, ...] = ()
+        s = IKStepStruct()
+        s.jacobian = _address(self.jacobian)
+        s.position = int(position.ctypes.data)
+        s.rotation = int(rotation.ctypes.data)
+        s.target_buffers = _address(self._buffers)
+        for name in ("q", "step", "hessian", "gradient", "lower", "upper", "error"):
+            setattr(s, name, _address(getattr(self, f"_{name}" if name in ("q", "step")
+                                              else name)))
+        s.clearance = -1.0
+        self.struct = s
+        self._use_buffers()
+        # call() = ik_step(&struct): a partial of the CDLL function and its prebuilt byref.
+        self.call = partial(library.ik_step, ctypes.byref(s))
+
+    def _use_buffers(self) -> None:
+        s = self.struct
+        address = int(self._buffers.ctypes.data)
+        s.target_position, s.target_rotation = address, address + 6 * 8
+        s.target_linear, s.target_angular = address + 24 * 8, address + 30 * 8
+        s.rows, s.index, s.rolling, s.q_out = 2, 1, 1, None
+        self._bound = ()
+
+    @property
+    def bound(self) -> bool:
+        """True while the targets are read from a bound trajectory."""
+        return bool(self._bound)
+
+    def set_constants(self, *, cost: FloatArray, uniform: bool, q_low: FloatArray,
+                      q_high: FloatArray, q_posture: FloatArray, feedback_gain: float,
+                      diagonal_root: float, lm: float, limit_gain: float) -> None:
+        """The backend's constants (independent of dt)."""
+        s = self.struct
+        s.cost[:] = [float(v) for v in cost]
+        s.uniform = int(uniform)
+        s.q_low[:] = [float(v) for v in q_low]
+        s.q_high[:] = [float(v) for v in q_high]
+        s.q_posture[:] = [float(v) for v in q_posture]
+        s.feedback_gain, s.diagonal_root, s.lm = feedback_gain, diagonal_root, lm
+        s.limit_gain = limit_gain
+
+    def set_dt(self, *, dt: float, posture_rate: float, step_max: FloatArray,
+               band_low: FloatArray, band_high: FloatArray, step_bound2: float) -> None:
+        """The constants that depend on dt (the clearance becomes unknown)."""
+        s = self.struct
+        s.dt, s.half_dt, s.posture_rate, s.step_bound2 = dt, 0.5 * dt, posture_rate, step_bound2
+        s.step_max[:] = [float(v) for v in step_max]
+        s.band_low[:] = [float(v) for v in band_low]
+        s.band_high[:] = [float(v) for v in band_high]
+        s.clearance = -1.0
+
+    def reset(self, position: FloatArray, rotation: FloatArray, linear: FloatArray,
+              angular: FloatArray) -> None:
+        """Targets from the two-row buffers again, the current tick's set to these."""
+        self._use_buffers()
+        self.positions[0] = position
+        self.rotations[0] = rotation
+        self.linear[0] = linear
+        self.angular[0] = angular
+        self.struct.clearance = -1.0
+
+    def unbind(self) -> None:
+        """Back to the two-row buffers, the bound trajectory's current row copied in."""
+        if not self._bound:
+            return
+        row = int(self.struct.index) - 1
+        positions, rotations, linear, angular = self._bound[:4]
+        clearance = self.struct.clearance
+        self.reset(positions[row], rotations[row], linear[row], angular[row])
+        self.struct.clearance = clearance
+
+    def bind(self, positions: np.ndarray, rotations: np.ndarray, linear: np.ndarray,
+             angular: np.ndarray, q_out: np.ndarray) -> None:
+        """Read the targets of the following ticks from these arrays, row 0 the current
+        tick's (it must be the target the backend was reset with), and write the q of the
+        tick that reaches row k into ``q_out[k]``. The arrays must stay unchanged and
+        alive until :meth:`unbind` or :meth:`reset`."""
+        rows = len(positions)
+        shapes = ((positions, (rows, 3)), (rotations, (rows, 3, 3)), (linear, (rows, 3)),
+                  (angular, (rows, 3)), (q_out, (rows, _NV)))
+        for array, shape in shapes:
+            if array.shape != shape:
+                raise ValueError(f"bind: an array has shape {array.shape}, not {shape}")
+        s = self.struct
+        s.target_position, s.target_rotation = _address(positions), _address(rotations)
+        s.target_linear, s.target_angular = _address(linear), _address(angular)
+        s.q_out = _address(q_out)
+        s.rows, s.index, s.rolling = rows, 1, 0
+        self._bound = (positions, rotations, linear, angular, q_out)
+
+    @property
+    def q_out(self) -> np.ndarray:
+        """The bound trajectory's output rows (M, 7) [rad]."""
+        if not self._bound:
+            raise ValueError("no trajectory is bound")
+        return self._bound[4]
+
+    @property
+    def clearance(self) -> float:
+        """The clearance bound [rad] (< 0: unknown)."""
+        return float(self.struct.clearance)
+
+    @clearance.setter
+    def clearance(self, value: float) -> None:
+        self.struct.clearance = value
+
+    @property
+    def last_row(self) -> int:
+        """The target row the last tick reached (bound trajectory)."""
+        return int(self.struct.index) - 1
+
+    @property
+    def mu(self) -> float:
+        """μ of the last tick."""
+        return float(self.struct.mu)

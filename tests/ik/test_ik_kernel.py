@@ -1,0 +1,205 @@
+"""The compiled IK step (cutctl/ik/_ik_step.c) against the Python step it transcribes.
+
+Both steps solve the same tick from the same Pinocchio kinematics; they differ only in
+the summation order of the normal equations (C loops against numpy/BLAS products) and
+the Cholesky solve (C against LAPACK's dposv), so they must agree to rounding: ~1e-13
+rad a step (the null-space eigenvalue of H, c_post² + λ ≈ 1e-6, amplifies the last
+bits of rhs), also where a bound is active and the box QP (daqp or OSQP in Python)
+takes the tick, and over the whole example excision. The kernel's log3 transcribes
+Pinocchio's, so it is compared with ``pin.log3`` itself, near 0 and near π too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cutctl.errors import InputError
+from cutctl.execute.pipeline import plan_motion
+from cutctl.ik import step_kernel
+from cutctl.ik.base import IKSettings, PoseTarget
+from cutctl.ik.pinocchio_qp import PinocchioQPBackend
+from cutctl.ik.track import track_pose_trajectory
+from cutctl.paths import TRAJECTORIES_DIR
+from cutctl.robot.panda import PandaModel
+from cutctl.spatial import quaternion_to_matrix
+from cutctl.trajectory import load_trajectory
+
+STEP_TOLERANCE = 1e-12  # [rad]
+DT = 1e-3  # [s]
+SETTINGS = [IKSettings(), IKSettings(orientation_cost=0.3),
+            IKSettings(position_cost=3.0, orientation_cost=3.0),
+            IKSettings(feedback_gain=0.5, posture_cost=1e-2),
+            IKSettings(lm_damping=5.0, damping=1e-6),
+            IKSettings(posture_cost=0.0, damping=1e-5)]
+
+
+def _pair(panda: PandaModel, settings: IKSettings) -> tuple[PinocchioQPBackend,
+                                                            PinocchioQPBackend]:
+    return (PinocchioQPBackend(panda, settings, kernel=False),
+            PinocchioQPBackend(panda, settings, kernel=True))
+
+
+def test_the_compiled_step_is_built() -> None:
+    """The package's build compiles it (setup.py); CI's install must not lose it."""
+    assert step_kernel.available()
+
+
+def test_the_backend_reports_the_step_that_runs(panda: PandaModel,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    assert PinocchioQPBackend(panda).kernel == "c"
+    monkeypatch.setenv("CUTCTL_IK_KERNEL", "python")
+    assert not step_kernel.available()
+    backend = PinocchioQPBackend(panda)
+    assert backend.kernel == "python" and backend.trajectory_stepper(
+        np.zeros((2, 3)), np.zeros((2, 3, 3)), np.zeros((2, 3)), np.zeros((2, 3)),
+        np.zeros((2, 7)), DT) is None
+
+
+def _random_rotations(rng: np.random.Generator, angles: np.ndarray,
+                      noise: float) -> list[np.ndarray]:
+    axes = rng.normal(size=(len(angles), 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return [pin.exp3(angle * axis) + noise * rng.normal(size=(3, 3))
+            for angle, axis in zip(angles, axes, strict=True)]
+
+
+@pytest.mark.parametrize(("low", "high"), [(0.0, 1e-7), (1e-7, 1e-3), (1e-3, 3.0),
+                                           (3.0, np.pi - 4e-3), (np.pi - 4e-3, np.pi),
+                                           (np.pi - 1e-7, np.pi)])
+def test_log3_is_pinocchios(low: float, high: float) -> None:
+    """Random rotations (also 1e-12 off orthogonal: both renormalise) in each angle band,
+    through every branch: the series near 0, acos, π − series, the diagonal near π.
+    The comparison's tolerance is the formula's conditioning (acos and θ / sin θ turn a
+    last-bit difference into ~eps / sin² θ between 3 rad and the π branch); on this build
+    the two are identical (Eigen's trace order is kept)."""
+    rng = np.random.default_rng(int(low * 1e3) + 11)
+    angles = rng.uniform(low, high, 400)
+    prec = np.finfo(float).eps ** (1 / 3)
+    for angle, rotation in zip(angles, _random_rotations(rng, angles, 1e-12), strict=True):
+        ours, theirs = step_kernel.log3(rotation), pin.log3(rotation)
+        near_pi_branch = (np.trace(rotation) - 1) / 2 < -1 + prec
+        sine2 = max(np.sin(angle) ** 2, 1e-4)
+        tolerance = 1e-14 if near_pi_branch else 1e-15 * (1 + 1 / sine2)
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=tolerance)
+        # and it is the rotation's log: exp3 maps it back (to the input's orthogonality)
+        np.testing.assert_allclose(pin.exp3(ours), rotation, rtol=0, atol=1e-9)
+    for exact in (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]),
+                  np.diag([-1.0, -1.0, 1.0])):
+        np.testing.assert_allclose(step_kernel.log3(exact), pin.log3(exact), atol=1e-15)
+
+
+@pytest.mark.parametrize("settings", SETTINGS)
+@pytest.mark.parametrize("reach", [1e-4, 0.05])
+def test_steps_on_random_targets_agree(panda: PandaModel, settings: IKSettings,
+                                       reach: float) -> None:
+    """Random configurations and targets (0.1 mm reaches: closed form; 5 cm: the velocity
+    box binds and the QP solver takes the tick): the same q, Δq and solver calls."""
+    rng = np.random.default_rng(3)
+    python, compiled = _pair(panda, settings)
+    # Uniform costs divide the objective by c_pos² (same minimiser): the null-space
+    # eigenvalue (c_post² + λ) / c_pos², and the rounding it amplifies, scale with it.
+    tolerance = STEP_TOLERANCE * max(1.0, settings.position_cost**2)
+    for _ in range(20):
+        q = panda.q_home + rng.uniform(-0.1, 0.1, 7)
+        pose = panda.blade_pose_world(q)
+        current = PoseTarget(pose.translation + reach * rng.normal(size=3),
+                             pin.exp3(reach * rng.normal(size=3)) @ pose.rotation,
+                             0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
+        target_next = PoseTarget(current.position, current.rotation,
+                                 0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
+        python.reset(q, current)
+        compiled.reset(q, current)
+        for _ in range(3):  # the current target rolls on, the clearance bound is kept
+            np.testing.assert_allclose(compiled.step(target_next, DT),
+                                       python.step(target_next, DT), rtol=0, atol=tolerance)
+            np.testing.assert_allclose(compiled.last_velocity, python.last_velocity, rtol=0,
+                                       atol=tolerance / DT)
+            assert compiled._clearance_bound() == pytest.approx(python._clearance_bound(),
+                                                                abs=tolerance)
+    assert compiled.fallbacks == python.fallbacks
+    assert (compiled.fallbacks > 0) == (reach > 1e-3)
+
+
+def _limit_stream(panda: PandaModel, settings: IKSettings, upper: bool, ticks: int = 400
+                  ) -> tuple[np.ndarray, list[PoseTarget]]:
+    """Targets that drive joint 4 at 1 rad/s from 0.25 rad inside its range into its
+    limit (past it from tick 250), and the start configuration."""
+    joint = 3
+    q0 = panda.q_home.copy()
+    margin_limit = (panda.limits.q_max[joint] - settings.joint_margin if upper
+                    else panda.limits.q_min[joint] + settings.joint_margin)
+    direction = 1.0 if upper else -1.0
+    q0[joint] = margin_limit - direction * 0.25
+    targets = []
+    for k in range(ticks):
+        qk = q0.copy()
+        qk[joint] += direction * 1e-3 * k  # [rad]
+        pose = panda.blade_pose_world(qk)
+        targets.append(PoseTarget(pose.translation, pose.rotation,
+                                  0.01 * np.ones(3), 0.02 * np.ones(3)))
+    return q0, targets
+
+
+@pytest.mark.parametrize(("upper", "solver"), [(True, "daqp"), (False, "daqp"),
+                                               (True, "osqp")])
+def test_steps_into_the_limit_band_agree(panda: PandaModel, upper: bool,
+                                         solver: str) -> None:
+    """Through the limit band, where the exact slacks decide and the box QP takes the
+    ticks the position bound binds: step by step, and as a bound trajectory
+    (track_pose_trajectory: q written by the kernel, or by the QP path, into q_ref)."""
+    settings = IKSettings(solver=solver)
+    q0, targets = _limit_stream(panda, settings, upper)
+    python, compiled = _pair(panda, settings)
+    python.reset(q0, targets[0])
+    compiled.reset(q0, targets[0])
+    for target in targets[1:]:
+        np.testing.assert_allclose(compiled.step(target, DT), python.step(target, DT),
+                                   rtol=0, atol=STEP_TOLERANCE)
+        assert compiled._clearance_bound() <= compiled._exact_clearance() + 1e-15
+    assert compiled.fallbacks == python.fallbacks > 50
+    columns = [np.array([getattr(t, name) for t in targets]) for name in PoseTarget._fields]
+    backends = _pair(panda, settings)
+    runs = [track_pose_trajectory(backend, *columns, q0, DT, panda) for backend in backends]
+    assert [run.kernel for run in runs] == ["python", "c"]
+    assert backends[1].fallbacks == backends[0].fallbacks > 50  # the QP path wrote q_ref
+    np.testing.assert_allclose(runs[1].q_ref, runs[0].q_ref, rtol=0, atol=STEP_TOLERANCE)
+
+
+def test_a_step_after_a_bound_trajectory_continues_it(panda: PandaModel) -> None:
+    """step() after track_pose_trajectory picks up the trajectory's last target; a stepper
+    called past the last row refuses."""
+    settings = IKSettings()
+    q0, targets = _limit_stream(panda, settings, True, ticks=300)
+    columns = [np.array([getattr(t, name) for t in targets[:200]])
+               for name in PoseTarget._fields]
+    python, compiled = _pair(panda, settings)
+    for backend in (python, compiled):
+        track_pose_trajectory(backend, *columns, q0, DT, panda)
+    for target in targets[200:]:
+        np.testing.assert_allclose(compiled.step(target, DT), python.step(target, DT),
+                                   rtol=0, atol=STEP_TOLERANCE)
+    q_out = np.zeros((2, 7))
+    compiled.reset(q0, targets[0])
+    advance = compiled.trajectory_stepper(*[c[:2] for c in columns], q_out, DT)
+    assert advance is not None
+    advance()
+    np.testing.assert_allclose(q_out[1], compiled.q, rtol=0, atol=0)
+    with pytest.raises(InputError, match="no target row left"):
+        advance()
+
+
+def test_the_example_excision_agrees(panda: PandaModel) -> None:
+    """The whole example (14.7 s at 1 kHz): the compiled, bound trajectory against the
+    Python step, every configuration."""
+    timed = plan_motion(load_trajectory(TRAJECTORIES_DIR / "example.npz"), panda, None)
+    origin = panda.scene.phantom_position
+    columns = (timed.position + origin, quaternion_to_matrix(timed.quaternion),
+               timed.linear_velocity, timed.angular_velocity)
+    runs = [track_pose_trajectory(backend, *columns, panda.q_home, DT, panda)
+            for backend in _pair(panda, IKSettings())]
+    assert len(timed.t) > 10000
+    np.testing.assert_allclose(runs[1].q_ref, runs[0].q_ref, rtol=0, atol=STEP_TOLERANCE)
+    np.testing.assert_allclose(runs[1].position_error, runs[0].position_error, rtol=0,
+                               atol=1e-12)
