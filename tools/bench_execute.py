@@ -4,9 +4,11 @@
 Prints (no assertions; the machine is shared, so every figure is a median and the
 load average is printed with it):
 
-1. IK time per step of both backends (Pinocchio + daqp, Pinocchio + OSQP, mink + daqp),
-   median and p99 [µs], run in turn (A B C A B C ...) in one process on the same timed
-   trajectory, the mink / Pinocchio ratio of medians and the accuracy of each;
+1. IK time per step of both backends (Pinocchio + daqp, Pinocchio + OSQP, mink + daqp,
+   and Pinocchio + daqp through the Python step, ``CUTCTL_IK_KERNEL=python``), median
+   and p99 [µs], run in turn (A B C D A B C D ...) in one process on the same timed
+   trajectory, the step that ran (C kernel or Python), the mink / Pinocchio ratio of
+   medians, the compiled / Python step ratio and the accuracy of each;
 2. the simulation loop's cost per tick split by part (from the report's
    ``timing.loop_us_per_tick``, the executor's ``part_ns``) plus the offline plan
    amortised per tick [µs], the loop's and the whole in-process execute's real-time
@@ -93,17 +95,30 @@ def bench_ik(api: dict[str, Any], trajectory_path: Path, repeats: int) -> dict[s
     origin = scene.config.phantom_position
     rotations = api["quaternion_to_matrix"](timed.quaternion)
     pose_cmd = np.concatenate([timed.position, timed.quaternion], axis=1)
-    variants = (("pinocchio", "daqp"), ("pinocchio", "osqp"), ("mink", "daqp"))
-    times: dict[str, list[np.ndarray]] = {f"{n}-{s}": [] for n, s in variants}
+    # (backend, solver, CUTCTL_IK_KERNEL while the backend is built: "" = as set)
+    variants = (("pinocchio", "daqp", ""), ("pinocchio", "osqp", ""), ("mink", "daqp", ""),
+                ("pinocchio", "daqp", "python"))
+    labels = [f"{n}-{s}" + ("-pystep" if k else "") for n, s, k in variants]
+    times: dict[str, list[np.ndarray]] = {label: [] for label in labels}
     accuracy: dict[str, tuple[float, float]] = {}
+    kernels: dict[str, str] = {}
     for _ in range(repeats):
-        for name, solver in variants:
-            backend = api["make_backend"](name, panda=panda, scene=scene,
-                                          settings=api["IKSettings"](solver=solver))
+        for (name, solver, kernel), label in zip(variants, labels, strict=True):
+            previous = os.environ.get("CUTCTL_IK_KERNEL")
+            if kernel:
+                os.environ["CUTCTL_IK_KERNEL"] = kernel
+            try:
+                backend = api["make_backend"](name, panda=panda, scene=scene,
+                                              settings=api["IKSettings"](solver=solver))
+            finally:
+                if kernel and previous is None:
+                    del os.environ["CUTCTL_IK_KERNEL"]
+                elif kernel and previous is not None:
+                    os.environ["CUTCTL_IK_KERNEL"] = previous
             result = api["track_pose_trajectory"](
                 backend, timed.position + origin, rotations, timed.linear_velocity,
                 timed.angular_velocity, panda.q_home, api["CONTROL_PERIOD_S"])
-            label = f"{name}-{solver}"
+            kernels[label] = str(getattr(result, "kernel", "python"))
             times[label].append(np.asarray(result.solve_us, dtype=float))
             reached = np.concatenate([result.pose_ik[:, :3] - origin, result.pose_ik[:, 3:]],
                                      axis=1)
@@ -112,17 +127,23 @@ def bench_ik(api: dict[str, Any], trajectory_path: Path, repeats: int) -> dict[s
                                float(np.degrees(errors.orientation.max())))
     print(f"1. IK over the timed example: {len(timed.t)} steps at 1 kHz, {repeats} run(s) of "
           f"each backend in turn; {_load()}")
-    print(f"  {'backend':<16} {'median us':>10} {'p99 us':>8} {'max mm':>10} {'max deg':>10}")
+    print(f"  {'backend':<23} {'step':>6} {'median us':>10} {'p99 us':>8} {'max mm':>10} "
+          f"{'max deg':>10}")
     medians: dict[str, float] = {}
     for label, runs in times.items():
         solve = np.concatenate(runs)
         medians[label] = float(np.median([np.median(r) for r in runs]))
-        print(f"  {label:<16} {medians[label]:>10.1f} {np.percentile(solve, 99):>8.1f} "
-              f"{accuracy[label][0]:>10.2e} {accuracy[label][1]:>10.2e}")
+        print(f"  {label:<23} {kernels[label]:>6} {medians[label]:>10.2f} "
+              f"{np.percentile(solve, 99):>8.1f} {accuracy[label][0]:>10.2e} "
+              f"{accuracy[label][1]:>10.2e}")
     ratio = medians["mink-daqp"] / medians["pinocchio-daqp"]
     print(f"  ratio of medians mink / pinocchio-daqp: {ratio:.2f} (target >= 6); "
           f"pinocchio-osqp / pinocchio-daqp: "
-          f"{medians['pinocchio-osqp'] / medians['pinocchio-daqp']:.2f}")
+          f"{medians['pinocchio-osqp'] / medians['pinocchio-daqp']:.2f}; "
+          f"mink / pinocchio-daqp-pystep: "
+          f"{medians['mink-daqp'] / medians['pinocchio-daqp-pystep']:.2f}; "
+          f"Python step / {kernels['pinocchio-daqp']} step: "
+          f"{medians['pinocchio-daqp-pystep'] / medians['pinocchio-daqp']:.2f}")
     return {"ik_pinocchio_us": medians["pinocchio-daqp"], "ik_mink_us": medians["mink-daqp"],
             "ik_ratio": ratio}
 
@@ -194,9 +215,33 @@ def _run_process(command: list[str], cwd: Path) -> tuple[float, float, int]:
     return wall, usage.ru_maxrss / 1024.0, child.returncode
 
 
+def _process_parts(wall: float, report_path: Path) -> dict[str, float]:
+    """Where one whole-process run's wall time went, from its report.json [s]:
+    interpreter start-up and the CLI's import (the process's wall minus the command's),
+    the command's imports and set-up before the pipeline, plan, IK, simulation, the rest
+    of the pipeline (checks, margins, report), and the outputs (log, figures, strip)."""
+    import json
+
+    try:
+        timing = json.loads(report_path.read_text()).get("timing", {})
+    except (OSError, ValueError):
+        return {}
+    stages = timing.get("stages", {})
+    command = timing.get("command_wall_s")
+    if command is None or "total_s" not in stages or "outputs_s" not in stages:
+        return {}
+    pipeline = stages["total_s"]
+    known = sum(stages.get(k, 0.0) for k in ("plan_s", "ik_s", "sim_s"))
+    return {"start-up": wall - command, "imports+setup": command - pipeline - stages["outputs_s"],
+            "plan": stages.get("plan_s", 0.0), "IK": stages.get("ik_s", 0.0),
+            "simulation": stages.get("sim_s", 0.0), "pipeline rest": pipeline - known,
+            "outputs": stages["outputs_s"], "(keyframes)": stages.get("keyframes_s", 0.0)}
+
+
 def bench_process(root: Path, runs: int, sim_s: float) -> float:
     """Median wall time of the whole ``cutctl execute`` process [s] (one warm-up run)."""
     walls, peaks = [], []
+    parts: list[dict[str, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         command = [sys.executable, "-m", "cutctl.cli", "execute",
                    str(root / "trajectories" / "example.npz"), "--out", tmp, "--quiet"]
@@ -207,12 +252,17 @@ def bench_process(root: Path, runs: int, sim_s: float) -> float:
                 print(f"  (exit code {code})")
             walls.append(wall)
             peaks.append(peak)
+            parts.append(_process_parts(wall, Path(tmp) / "report.json"))
     median = statistics.median(walls)
     print(f"\n3. whole process `cutctl execute trajectories/example.npz --out DIR` (start-up, "
           f"imports, plots), {runs} run(s) after a warm-up; {_load()}")
     print(f"  wall [s]: {', '.join(f'{w:.2f}' for w in walls)}; median {median:.2f} "
           f"(x{sim_s / median:.1f} real time for {sim_s:.1f} s simulated; target <= 1.8 s, "
           f">= x8); peak RSS median {statistics.median(peaks):.0f} MB")
+    if parts and all(parts):
+        print("  medians [s]: " + ", ".join(
+            f"{key} {statistics.median(p[key] for p in parts):.2f}" for key in parts[0])
+            + " ((keyframes): the strip, drawn while a worker draws the figures)")
     return median
 
 

@@ -63,6 +63,11 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
+    workers = []  # the figures' child, forked now: numpy and scipy are loaded (plot_worker)
+    if not args.no_plots:
+        from cutctl.execute.plot_worker import start_output_workers
+
+        workers = start_output_workers()
     if args.noise_seed < 0:
         raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
     if args.tissue_config is not None:  # refuse a bad file now (exit 2, naming the key)
@@ -87,12 +92,6 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.execute.outputs import write_outputs
     from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
     from cutctl.report.summary import summarise_execution
-
-    workers = []  # figures and keyframe strip: children forked now (the chain imported)
-    if not args.no_plots:
-        from cutctl.execute.plot_worker import start_output_workers
-
-        workers = start_output_workers()
 
     options = ExecuteOptions(**planning, tissue=args.tissue,
                              progress=not args.quiet and sys.stderr.isatty(),

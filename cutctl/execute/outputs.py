@@ -41,7 +41,7 @@ def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
 
 def _draw_rest(result: ExecutionResult, out_dir: Path,
                workers: Sequence[OutputWorker]) -> list[Path]:
-    """The figures and the keyframe strip that no worker draws, drawn here."""
+    """The figures no worker draws, and the keyframe strip, drawn here."""
     written: list[Path] = []
     by_workers = {name for worker in workers for name in worker.figures}
     figures = [name for name in PLOT_FILES if name not in by_workers]
@@ -50,25 +50,10 @@ def _draw_rest(result: ExecutionResult, out_dir: Path,
 
         written.extend(plot_execution(result.log, out_dir, figures=figures,
                                       refusal=refusal_marks(result.report)))
-    if not any(worker.keyframes for worker in workers):
-        from cutctl.render.keyframes import keyframes_output
+    from cutctl.render.keyframes import keyframes_output
 
-        written.extend(keyframes_output(result.log, result.report, out_dir))
+    written.extend(keyframes_output(result.log, result.report, out_dir))
     return written
-
-
-def _collect(workers: Sequence[OutputWorker], report: dict) -> list[Path]:  # type: ignore[type-arg]
-    """Wait for the workers: their files; the strip's cost, if one of them drew it, goes
-    into ``report["timing"]["stages"]["keyframes_s"]``."""
-    paths: list[Path] = []
-    for worker in workers:
-        worker_paths, keyframes_s = worker.collect()
-        paths.extend(worker_paths)
-        if keyframes_s is not None:
-            timing = report.setdefault("timing", {})
-            if isinstance(timing, dict):
-                timing.setdefault("stages", {})["keyframes_s"] = keyframes_s
-    return paths
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
@@ -76,10 +61,10 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
     """Write the log, the plots and the report into ``out_dir``.
 
     With ``workers`` (:func:`cutctl.execute.plot_worker.start_output_workers`, started
-    by the caller before the execution) the figures and the keyframe strip are drawn in
-    those child processes, and this waits for them before writing the report; the files
-    are the same as those drawn here without them. Workers given nothing to do (no
-    plots, or no log) are stopped.
+    by the caller before the execution) the figures are drawn by those processes while
+    this renders the keyframe strip, and this waits for them before writing the report;
+    the files are the same as those drawn here without them. Workers given nothing to
+    do (no plots, or no log) are stopped.
 
     A run refused after its IK (or a dry run) writes the IK part of the log
     (``IK_LOG_KEYS`` and the margins, no simulated keys) and the plots drawn from it,
@@ -96,7 +81,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
 
             refusal = refusal_marks(result.report)
             for worker in workers:
-                worker.submit(result.log, result.report, out_dir, refusal, stride=PLOT_STRIDE)
+                worker.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
         if "q_ref" in result.log:
             keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
             save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
@@ -105,7 +90,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
             if plots:
                 written.extend(_draw_rest(result, out_dir, workers))
                 if workers:
-                    written.extend(_collect(workers, result.report))
+                    written.extend(path for worker in workers for path in worker.collect())
                     order = {name: i for i, name in enumerate((*PLOT_FILES, KEYFRAMES_FILE))}
                     written.sort(key=lambda p: order.get(p.name, -1))
     finally:

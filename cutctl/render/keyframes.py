@@ -23,19 +23,15 @@ from numpy.typing import NDArray
 
 from cutctl.errors import RenderError
 from cutctl.files import atomic_path
-from cutctl.render.kerf import KerfPath, kerf_path
+from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
 from cutctl.render.replay import CUT_PHASE, Replay, replay_from_log
-from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.skill.sections import true_runs
 
 KEYFRAMES_FILE = "keyframes.png"
 TILE_SIZE = (480, 360)  # [px] width, height of one tile
 CAMERA = "blade"
-# The log arrays a replay reads (cutctl.render.replay.replay_from_log).
-KEYFRAME_LOG_KEYS = ("t", "q", "q_ref", "pose_sim", "pose_ik", "pose_cmd", "in_tissue",
-                     "phase", "force")
 MIN_CUT_SAMPLES = 50  # in-tissue runs shorter than this (50 ms at 1 kHz) are not cuts
 
 
@@ -68,82 +64,45 @@ def _renderer(scene: Scene, tile_size: tuple[int, int], camera: str) -> RunRende
     return RunRenderer(width, height, camera, scene=scene)
 
 
-def warm_renderer(tile_size: tuple[int, int] = TILE_SIZE) -> RunRenderer:
-    """The strip's renderer of the default scene (``robots/``), made ahead of the log.
-
-    Making the first OpenGL and MuJoCo render contexts of a process is most of the
-    strip's cost (~0.35 of 0.6 s); :mod:`cutctl.execute.plot_worker` calls this while the
-    execution runs and passes the result to :func:`keyframes_output`, which uses it if
-    the run's scene is that one."""
-    return _renderer(build_scene(visual=True), tile_size, CAMERA)
-
-
-def _same_scene(scene: Scene, config: SceneConfig | None) -> bool:
-    """Whether ``scene`` was built from ``config`` (None: the default ``robots/``),
-    comparing what the visual scene is built from."""
-    if config is None:
-        config = load_scene_config()
-    built = scene.config
-    return (np.array_equal(built.phantom_position, config.phantom_position)
-            and np.array_equal(built.phantom_size, config.phantom_size)
-            and built.table_height == config.table_height
-            and built.phantom_yaw == config.phantom_yaw)
-
-
 def render_keyframes(replay: Replay, tile_size: tuple[int, int] = TILE_SIZE,
-                     camera: str = CAMERA, scene: Scene | None = None,
-                     renderer: RunRenderer | None = None) -> NDArray[np.uint8]:
-    """The strip as an (H, 5 W, 3) image.
-
-    ``renderer``: a renderer made ahead (:func:`warm_renderer`), used (and left open)
-    when it renders this run's scene at ``tile_size``; otherwise one is made here.
-    """
+                     camera: str = CAMERA, scene: Scene | None = None
+                     ) -> NDArray[np.uint8]:
+    """The strip as an (H, 5 W, 3) image."""
     width = tile_size[0]
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
-    if (renderer is not None and (renderer.width, renderer.height) == tile_size
-            and _same_scene(renderer.scene, replay.scene_config)):
-        renderer.set_camera(camera)
-        return _render_tiles(replay, kerf, renderer, width)
-    scene = scene or build_scene(config=replay.scene_config, visual=True)
-    with _renderer(scene, tile_size, camera) as own:
-        return _render_tiles(replay, kerf, own, width)
-
-
-def _render_tiles(replay: Replay, kerf: KerfPath, renderer: RunRenderer,
-                  width: int) -> NDArray[np.uint8]:
     tiles = []
-    for label, index in keyframe_samples(replay):
-        overlay = FrameOverlay(
-            kerf_lines=renderer.kerf_world(kerf, index),
-            force_blade=None if replay.force is None else replay.force[index],
-            hud_labels=f"{label}\n|F|",
-            hud_values=f"t = {replay.t[index]:.2f} s\n{replay.force_magnitude(index):.2f} N")
-        tiles.append(renderer.render(replay.q[index], overlay).copy())
+    scene = scene or build_scene(config=replay.scene_config, visual=True)
+    with _renderer(scene, tile_size, camera) as renderer:
+        for label, index in keyframe_samples(replay):
+            overlay = FrameOverlay(
+                kerf_lines=renderer.kerf_world(kerf, index),
+                force_blade=None if replay.force is None else replay.force[index],
+                hud_labels=f"{label}\n|F|",
+                hud_values=f"t = {replay.t[index]:.2f} s\n{replay.force_magnitude(index):.2f} N")
+            tiles.append(renderer.render(replay.q[index], overlay).copy())
     strip = np.concatenate(tiles, axis=1)
     strip[:, width::width] = 255  # thin white separators
     return np.asarray(strip, dtype=np.uint8)
 
 
-def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None,
-                    renderer: RunRenderer | None = None) -> float:
+def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None) -> float:
     """Render the strip and write it as a PNG atomically; returns the wall time [s]."""
     from PIL import Image
 
     start = time.perf_counter()
-    strip = render_keyframes(replay, scene=scene, renderer=renderer)
+    strip = render_keyframes(replay, scene=scene)
     with atomic_path(path) as tmp:
         Image.fromarray(strip).save(tmp, format="PNG", compress_level=4)
     return time.perf_counter() - start
 
 
 def keyframes_output(log: Mapping[str, np.ndarray], report: dict[str, Any],
-                     out_dir: Path, renderer: RunRenderer | None = None) -> list[Path]:
+                     out_dir: Path) -> list[Path]:
     """The keyframe strip of an ``execute`` output (the hook of :mod:`cutctl.execute.outputs`).
 
     Writes ``out_dir/keyframes.png`` and records its cost in
     ``report["timing"]["stages"]["keyframes_s"]``. Without OpenGL it prints one line on
-    stderr and writes nothing, so the run's other outputs are unaffected. ``renderer``:
-    see :func:`render_keyframes`.
+    stderr and writes nothing, so the run's other outputs are unaffected.
 
     Returns:
         The paths written (empty when it could not render).
@@ -151,7 +110,7 @@ def keyframes_output(log: Mapping[str, np.ndarray], report: dict[str, Any],
     path = Path(out_dir) / KEYFRAMES_FILE
     try:
         replay = replay_from_log(log, report, path="log")
-        seconds = write_keyframes(replay, path, renderer=renderer)
+        seconds = write_keyframes(replay, path)
     except RenderError as exc:
         print(f"cutctl: warning: no keyframe strip: {exc}", file=sys.stderr)
         return []

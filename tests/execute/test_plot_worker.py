@@ -52,11 +52,10 @@ def test_worker_figures_equal_the_in_process_figures(tmp_path: Path) -> None:
     (tmp_path / "worker").mkdir()
     (tmp_path / "here").mkdir()
     figures = ("tracking_error.png", "joints.png")  # log axes; the refusal's own legend
-    worker = OutputWorker(figures, keyframes=False)
-    worker.submit(log, {}, tmp_path / "worker", refusal, stride=PLOT_STRIDE)
-    paths, keyframes_s = worker.collect()
+    worker = OutputWorker([figures[:1], figures[1:]])  # the second drawn by a fork
+    worker.submit(log, tmp_path / "worker", refusal, stride=PLOT_STRIDE)
+    paths = worker.collect()
     worker.close()
-    assert keyframes_s is None
     assert [p.name for p in paths] == list(figures)
     here = plot_execution(log, tmp_path / "here", refusal=refusal, figures=figures)
     for ours, theirs in zip(here, paths, strict=True):
@@ -64,9 +63,9 @@ def test_worker_figures_equal_the_in_process_figures(tmp_path: Path) -> None:
 
 
 def test_worker_draws_only_its_figures(tmp_path: Path) -> None:
-    worker = OutputWorker(("joints.png", "force.png"), keyframes=False)
-    worker.submit(_log(), {}, tmp_path, None, stride=PLOT_STRIDE)
-    paths, _ = worker.collect()
+    worker = OutputWorker([("joints.png", "force.png")])
+    worker.submit(_log(), tmp_path, None, stride=PLOT_STRIDE)
+    paths = worker.collect()
     assert [p.name for p in paths] == ["joints.png", "force.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["force.png", "joints.png"]
 
@@ -74,17 +73,17 @@ def test_worker_draws_only_its_figures(tmp_path: Path) -> None:
 def test_an_exception_in_the_worker_is_raised_in_the_parent(tmp_path: Path) -> None:
     log = _log()
     del log["pose_cmd"]  # the tracking errors need it
-    worker = OutputWorker(("tracking_error.png",), keyframes=False)
-    worker.submit(log, {}, tmp_path, None, stride=PLOT_STRIDE)
+    worker = OutputWorker([("joints.png",), ("tracking_error.png",)])
+    worker.submit(log, tmp_path, None, stride=PLOT_STRIDE)
     with pytest.raises(KeyError, match="pose_cmd") as caught:
         worker.collect()
-    assert any("in the output worker" in note for note in caught.value.__notes__)
+    assert any("in the figure worker" in note for note in caught.value.__notes__)
     worker.close()
     assert not worker._process.is_alive()
 
 
 def test_an_unused_worker_is_stopped_and_collect_needs_a_submit() -> None:
-    worker = OutputWorker(PLOT_FILES, keyframes=False)
+    worker = OutputWorker([PLOT_FILES[:2], PLOT_FILES[2:]])
     with pytest.raises(RuntimeError, match="before submit"):
         worker.collect()
     worker.close()
@@ -94,11 +93,11 @@ def test_an_unused_worker_is_stopped_and_collect_needs_a_submit() -> None:
 
 def test_write_outputs_with_a_worker_writes_what_it_writes_without(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The same files, in the same order, with the same pixels; the strip (stubbed
-    here: no renderer needed) drawn by the parent when no worker draws it."""
+    """The same files, in the same order, with the same pixels; the figures no worker
+    draws and the strip (stubbed here: no renderer needed) drawn by the parent."""
     strips: list[Path] = []
 
-    def fake_strip(log, report, out_dir, renderer=None):  # type: ignore[no-untyped-def]
+    def fake_strip(log, report, out_dir):  # type: ignore[no-untyped-def]
         path = Path(out_dir) / "keyframes.png"
         Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(path)
         strips.append(path)
@@ -107,7 +106,7 @@ def test_write_outputs_with_a_worker_writes_what_it_writes_without(
     monkeypatch.setattr(cutctl.render.keyframes, "keyframes_output", fake_strip)
     result = SimpleNamespace(log=_log(), report={"status": "ok"})
     without = write_outputs(result, tmp_path / "without")  # type: ignore[arg-type]
-    worker = OutputWorker(("blade_pose.png", "margins.png"), keyframes=False)
+    worker = OutputWorker([("blade_pose.png",), ("margins.png",)])
     with_worker = write_outputs(result, tmp_path / "with",  # type: ignore[arg-type]
                                 workers=[worker])
     assert [p.name for p in with_worker] == [p.name for p in without]
