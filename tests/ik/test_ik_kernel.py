@@ -43,11 +43,14 @@ def _pair(panda: PandaModel, settings: IKSettings) -> tuple[PinocchioQPBackend,
 
 def test_the_compiled_step_is_built() -> None:
     """The package's build compiles it (setup.py); CI's install must not lose it."""
-    assert step_kernel.available()
+    assert step_kernel.built()
 
 
 def test_the_backend_reports_the_step_that_runs(panda: PandaModel,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled step by default, the Python one with CUTCTL_IK_KERNEL=python."""
+    monkeypatch.delenv("CUTCTL_IK_KERNEL", raising=False)
+    assert step_kernel.available()
     assert PinocchioQPBackend(panda).kernel == "c"
     monkeypatch.setenv("CUTCTL_IK_KERNEL", "python")
     assert not step_kernel.available()
