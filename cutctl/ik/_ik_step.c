@@ -67,6 +67,8 @@ typedef struct {
                              * 0: a bound trajectory, index advances */
     double *target_buffers; /* rolling: the four two-row buffers, contiguous (36 doubles) */
     double *q_out;          /* (rows, 7): q of each step written at row index, or NULL */
+    double *pose_position_out; /* (rows, 3), (rows, 3, 3) row-major: the placement read at */
+    double *pose_rotation_out; /* row index - 1 (that of q_out's row), or NULL */
     /* state and outputs: the backend's arrays */
     double *q;              /* (7,) [rad] */
     double *step;           /* (7,) dq of the step [rad] */
@@ -211,6 +213,12 @@ int ik_step(IKStep *s) {
     const double *p = s->position, *rot = s->rotation; /* rot[i + 3 j] = R_k(i, j) */
     double *e = s->error;
     double *q = s->q;
+    if (s->pose_position_out != NULL) { /* the blade pose of q (bound trajectory) */
+        memcpy(s->pose_position_out + 3 * cur, p, 3 * sizeof(double));
+        double *out = s->pose_rotation_out + 9 * cur;
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) out[3 * i + j] = rot[i + 3 * j];
+    }
     /* e = [p*_k - p_k, log3(R*_k R_k^T)] */
     for (int i = 0; i < 3; ++i) e[i] = p_ref[i] - p[i];
     double rel[9];

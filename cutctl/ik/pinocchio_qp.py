@@ -324,16 +324,27 @@ class PinocchioQPBackend:
         if self._kernel is not None:
             self._kernel.reset(self._p_ref, self._rot_ref, current[:3], current[3:6])
 
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model the backend's kinematics run on."""
+        return self._model
+
     def trajectory_stepper(self, positions: FloatArray, rotations: FloatArray,
                            linear_velocities: FloatArray, angular_velocities: FloatArray,
-                           q_out: FloatArray, dt: float) -> Callable[[], None] | None:
+                           q_out: FloatArray, dt: float,
+                           pose_out: tuple[FloatArray, FloatArray] | None = None
+                           ) -> Callable[[], None] | None:
         """A step without arguments over the rows of a trajectory (compiled step only).
 
         After :meth:`reset` to row 0 of these (M, …) arrays (C-contiguous float64), the
         k-th call of the returned function makes the step towards row k and writes its q
         into ``q_out[k]`` (M, 7): the same steps as ``step(row k, dt)``, without copying
-        a target or returning q. The arrays must stay unchanged until the next
-        :meth:`reset` (which ends the binding; so does :meth:`step`).
+        a target or returning q. With ``pose_out`` ((M, 3) positions [m], (M, 3, 3)
+        rotations), the k-th call also writes the blade pose it computes, that of
+        ``q_out[k − 1]`` (Pinocchio's placement of the step's Jacobian call), into row
+        k − 1: the forward kinematics of rows 0..M−2 come with the steps. The arrays must
+        stay unchanged until the next :meth:`reset` (which ends the binding; so does
+        :meth:`step`).
 
         Returns:
             The step function, or None when the Python step runs (then use :meth:`step`).
@@ -343,7 +354,8 @@ class PinocchioQPBackend:
             return None
         if dt != self._dt:
             self._set_dt(dt)
-        kernel.bind(positions, rotations, linear_velocities, angular_velocities, q_out)
+        kernel.bind(positions, rotations, linear_velocities, angular_velocities, q_out,
+                    pose_out)
         jacobian = kernel.jacobian
         frame_jacobian, model, data, q, frame_id = (_frame_jacobian, self._model, self._data,
                                                     self._q, self._frame_id)

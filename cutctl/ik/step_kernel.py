@@ -53,7 +53,8 @@ class IKStepStruct(ctypes.Structure):
         *[(name, _p) for name in ("jacobian", "position", "rotation", "target_position",
                                   "target_rotation", "target_linear", "target_angular")],
         ("rows", _i64), ("index", _i64), ("rolling", _i64),
-        *[(name, _p) for name in ("target_buffers", "q_out", "q", "step", "hessian", "gradient",
+        *[(name, _p) for name in ("target_buffers", "q_out", "pose_position_out",
+                                  "pose_rotation_out", "q", "step", "hessian", "gradient",
                                   "lower", "upper", "error")],
         ("clearance", _f64), ("mu", _f64), ("info", _i64),
     ]
@@ -181,6 +182,7 @@ class StepKernel:
         s.target_position, s.target_rotation = address, address + 6 * 8
         s.target_linear, s.target_angular = address + 24 * 8, address + 30 * 8
         s.rows, s.index, s.rolling, s.q_out = 2, 1, 1, None
+        s.pose_position_out = s.pose_rotation_out = None
         self._bound = ()
 
     @property
@@ -232,14 +234,19 @@ class StepKernel:
         self.struct.clearance = clearance
 
     def bind(self, positions: np.ndarray, rotations: np.ndarray, linear: np.ndarray,
-             angular: np.ndarray, q_out: np.ndarray) -> None:
+             angular: np.ndarray, q_out: np.ndarray,
+             pose_out: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Read the targets of the following ticks from these arrays, row 0 the current
         tick's (it must be the target the backend was reset with), and write the q of the
-        tick that reaches row k into ``q_out[k]``. The arrays must stay unchanged and
-        alive until :meth:`unbind` or :meth:`reset`."""
+        tick that reaches row k into ``q_out[k]``; with ``pose_out`` ((rows, 3), (rows, 3,
+        3)), the blade placement each tick reads (that of ``q_out[k - 1]``) into row
+        k − 1. The arrays must stay unchanged and alive until :meth:`unbind` or
+        :meth:`reset`."""
         rows = len(positions)
-        shapes = ((positions, (rows, 3)), (rotations, (rows, 3, 3)), (linear, (rows, 3)),
-                  (angular, (rows, 3)), (q_out, (rows, _NV)))
+        shapes = [(positions, (rows, 3)), (rotations, (rows, 3, 3)), (linear, (rows, 3)),
+                  (angular, (rows, 3)), (q_out, (rows, _NV))]
+        if pose_out is not None:
+            shapes += [(pose_out[0], (rows, 3)), (pose_out[1], (rows, 3, 3))]
         for array, shape in shapes:
             if array.shape != shape:
                 raise ValueError(f"bind: an array has shape {array.shape}, not {shape}")
@@ -247,8 +254,11 @@ class StepKernel:
         s.target_position, s.target_rotation = _address(positions), _address(rotations)
         s.target_linear, s.target_angular = _address(linear), _address(angular)
         s.q_out = _address(q_out)
+        if pose_out is not None:
+            s.pose_position_out, s.pose_rotation_out = (_address(pose_out[0]),
+                                                        _address(pose_out[1]))
         s.rows, s.index, s.rolling = rows, 1, 0
-        self._bound = (positions, rotations, linear, angular, q_out)
+        self._bound = (positions, rotations, linear, angular, q_out, *(pose_out or ()))
 
     @property
     def q_out(self) -> np.ndarray:

@@ -150,9 +150,16 @@ def track_pose_trajectory(backend: IKBackend, positions: FloatArray, rotations: 
     clock = time.perf_counter_ns
     # The compiled Pinocchio step reads the targets by row and writes q_ref[k] itself
     # (the same steps as step(target k, dt)); other backends take the targets one by one.
+    # On the same model it also keeps the blade pose its kinematics computed at each
+    # q_ref[k − 1], which is then the forward kinematics of the result (bit for bit:
+    # computeFrameJacobian and framesForwardKinematics place the frame alike).
+    panda = panda or load_panda_model()
+    fk_positions, fk_rotations = np.empty((m, 3)), np.empty((m, 3, 3))
+    same_model = getattr(backend, "model", None) is panda.model
     bind = getattr(backend, "trajectory_stepper", None)
-    advance = None if bind is None else bind(positions, rotations, linear_velocities,
-                                             angular_velocities, q_ref, dt)
+    advance = None if bind is None else bind(
+        positions, rotations, linear_velocities, angular_velocities, q_ref, dt,
+        pose_out=(fk_positions, fk_rotations) if same_model else None)
     if advance is not None:
         for k in range(1, m):
             start = clock()
@@ -170,7 +177,10 @@ def track_pose_trajectory(backend: IKBackend, positions: FloatArray, rotations: 
             solve_ns[k - 1] = clock() - start
     solve_us = solve_ns * 1e-3
 
-    fk_positions, fk_rotations = blade_poses(q_ref, panda)
+    if advance is not None and same_model:  # rows 0..M−2 came with the steps
+        fk_positions[-1:], fk_rotations[-1:] = blade_poses(q_ref[-1:], panda)
+    else:
+        fk_positions, fk_rotations = blade_poses(q_ref, panda)
     qd_ref = differentiate(q_ref, dt)
     return IKTrackingResult(
         q_ref=q_ref,

@@ -20,10 +20,10 @@ from cutctl.execute.pipeline import plan_motion
 from cutctl.ik import step_kernel
 from cutctl.ik.base import IKSettings, PoseTarget
 from cutctl.ik.pinocchio_qp import PinocchioQPBackend
-from cutctl.ik.track import track_pose_trajectory
+from cutctl.ik.track import blade_poses, track_pose_trajectory
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.robot.panda import PandaModel
-from cutctl.spatial import quaternion_to_matrix
+from cutctl.spatial import matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
 
 STEP_TOLERANCE = 1e-12  # [rad]
@@ -168,6 +168,7 @@ def test_steps_into_the_limit_band_agree(panda: PandaModel, upper: bool,
     assert [run.kernel for run in runs] == ["python", "c"]
     assert backends[1].fallbacks == backends[0].fallbacks > 50  # the QP path wrote q_ref
     np.testing.assert_allclose(runs[1].q_ref, runs[0].q_ref, rtol=0, atol=STEP_TOLERANCE)
+    np.testing.assert_allclose(runs[1].pose_ik, runs[0].pose_ik, rtol=0, atol=STEP_TOLERANCE)
 
 
 def test_a_step_after_a_bound_trajectory_continues_it(panda: PandaModel) -> None:
@@ -195,7 +196,8 @@ def test_a_step_after_a_bound_trajectory_continues_it(panda: PandaModel) -> None
 
 def test_the_example_excision_agrees(panda: PandaModel) -> None:
     """The whole example (14.7 s at 1 kHz): the compiled, bound trajectory against the
-    Python step, every configuration."""
+    Python step, every configuration; its blade poses (kept from the steps' kinematics)
+    are the forward kinematics of its configurations."""
     timed = plan_motion(load_trajectory(TRAJECTORIES_DIR / "example.npz"), panda, None)
     origin = panda.scene.phantom_position
     columns = (timed.position + origin, quaternion_to_matrix(timed.quaternion),
@@ -206,3 +208,7 @@ def test_the_example_excision_agrees(panda: PandaModel) -> None:
     np.testing.assert_allclose(runs[1].q_ref, runs[0].q_ref, rtol=0, atol=STEP_TOLERANCE)
     np.testing.assert_allclose(runs[1].position_error, runs[0].position_error, rtol=0,
                                atol=1e-12)
+    fk_positions, fk_rotations = blade_poses(runs[1].q_ref, panda)
+    np.testing.assert_allclose(runs[1].pose_ik[:, :3], fk_positions, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(runs[1].pose_ik[:, 3:], matrix_to_quaternion(fk_rotations),
+                               rtol=0, atol=1e-15)
