@@ -15,7 +15,9 @@ load average is printed with it):
    factors (warm process, plots included);
 3. the whole process ``python -m cutctl.cli execute trajectories/example.npz --out DIR``
    (interpreter start-up, imports, plots): wall time and peak RSS of each of N runs
-   (``os.wait4``), median, and the real-time factor of the median;
+   (``os.wait4``), median, and the real-time factor of the median, and the medians of
+   where each run's time went, from its report.json (start-up and exit, the command's
+   imports and set-up, plan, IK, simulation, the rest of the pipeline, the outputs);
 4. scaling: trajectories 1×, 4× and 16× as long as the example (the cut run forwards,
    then backwards, then forwards ...: a continuous palindrome over the same path), each
    executed by the command line (``--no-plots``) in its own process: wall time, peak

@@ -76,3 +76,18 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
     # imports scipy.optimize, is not loaded either.
     assert not loaded(modules, "scipy.interpolate")
     assert not loaded(modules, "cutctl.render") and not loaded(modules, "cutctl.forces")
+
+
+def test_execute_with_plots_draws_the_figures_outside_this_process(tmp_path: Path) -> None:
+    """The figures come from the forked plot worker (cutctl.execute.plot_worker): the
+    command's own process imports no matplotlib, only what the keyframe strip needs."""
+    example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
+    short = Trajectory(t=example.t[:31], position=example.position[:31],
+                       quaternion=example.quaternion[:31], rho=None, seed=None)
+    save_trajectory(tmp_path / "short.npz", short)
+    code, modules = loaded_modules(["execute", "short.npz", "--out", "run", "--quiet"],
+                                   tmp_path)
+    assert code == 0
+    assert (tmp_path / "run" / "blade_pose.png").is_file()
+    assert not loaded(modules, "matplotlib")
+    assert [p for p in HEAVY if loaded(modules, p)] == []
