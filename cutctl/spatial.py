@@ -3,26 +3,90 @@
 Conventions (DESIGN.md, "Frames and units"):
     R = Rz(yaw) @ Ry(pitch) @ Rx(roll), each about the phantom frame's axes.
     Quaternions are (w, x, y, z) with unit norm.
+
+In numpy, vectorised over leading axes; no ``scipy.spatial.transform`` (its import
+loads all of ``scipy.spatial`` and ``scipy.sparse``: half a second of every command's
+start-up). Each conversion equals scipy's ``Rotation`` to rounding (tests/io/
+test_spatial.py):
+
+* q -> R: q is normalised, then R = (w² − |v|²) I + 2 v vᵀ + 2 w [v]×;
+* R -> q: Shepperd's method (the largest of R₀₀, R₁₁, R₂₂ and tr R picks the stable
+  formula), normalised, sign w >= 0; a matrix that is not orthogonal (Gram matrix not
+  I to 1e-12) is first replaced by its nearest rotation U Vᵀ (SVD), and a non-positive
+  determinant is refused, as scipy does;
+* angles -> R: the product Rz Ry Rx written out;
+* R -> angles: pitch = atan2(−R₂₀, √(R₀₀² + R₁₀²)) ∈ [−π/2, π/2], roll = atan2(R₂₁,
+  R₂₂), yaw = atan2(R₁₀, R₀₀); at the gimbal lock (cos pitch < 1e-12) roll = 0 and
+  yaw = atan2(−R₀₁, R₁₁).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
+_GIMBAL_LOCK = 1e-12  # cos(pitch) below which roll and yaw are not separable
 
 
 def quaternion_to_matrix(quaternion_wxyz: FloatArray) -> FloatArray:
-    """(…, 4) quaternions (w, x, y, z) -> (…, 3, 3) rotation matrices."""
-    return Rotation.from_quat(np.asarray(quaternion_wxyz), scalar_first=True).as_matrix()
+    """(…, 4) quaternions (w, x, y, z) -> (…, 3, 3) rotation matrices (normalised first)."""
+    q = np.asarray(quaternion_wxyz, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    xx, yy, zz, ww = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    matrix = np.empty((*q.shape[:-1], 3, 3))
+    matrix[..., 0, 0] = xx - yy - zz + ww
+    matrix[..., 0, 1] = 2.0 * (xy - zw)
+    matrix[..., 0, 2] = 2.0 * (xz + yw)
+    matrix[..., 1, 0] = 2.0 * (xy + zw)
+    matrix[..., 1, 1] = -xx + yy - zz + ww
+    matrix[..., 1, 2] = 2.0 * (yz - xw)
+    matrix[..., 2, 0] = 2.0 * (xz - yw)
+    matrix[..., 2, 1] = 2.0 * (yz + xw)
+    matrix[..., 2, 2] = -xx - yy + zz + ww
+    return matrix
 
 
 def matrix_to_quaternion(rotation: FloatArray) -> FloatArray:
-    """(…, 3, 3) rotation matrices -> (…, 4) quaternions (w, x, y, z) with w >= 0."""
-    q = Rotation.from_matrix(np.asarray(rotation)).as_quat(scalar_first=True)
-    return np.asarray(q * np.where(q[..., :1] < 0.0, -1.0, 1.0), dtype=np.float64)
+    """(…, 3, 3) rotation matrices -> (…, 4) quaternions (w, x, y, z) with w >= 0.
+
+    Raises:
+        ValueError: A matrix with a non-positive determinant (not a rotation).
+    """
+    m = np.array(rotation, dtype=np.float64)
+    if m.shape[-2:] != (3, 3):
+        raise ValueError(f"expected (..., 3, 3) rotation matrices, got {m.shape}")
+    determinant = np.linalg.det(m)
+    if np.any(determinant <= 0.0):
+        index = int(np.flatnonzero(np.atleast_1d(determinant) <= 0.0)[0])
+        raise ValueError(f"non-positive determinant in rotation matrix {index}")
+    gram = m @ np.swapaxes(m, -1, -2)
+    orthogonal = np.all(np.isclose(gram, np.eye(3), atol=1e-12), axis=(-2, -1))
+    if not np.all(orthogonal):  # the nearest rotation, U V^T
+        flat, keep = m.reshape(-1, 3, 3), np.atleast_1d(orthogonal).reshape(-1)
+        u, _, vt = np.linalg.svd(flat[~keep])
+        flat[~keep] = u @ vt
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    decision = np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], trace], axis=-1)
+    choice = np.argmax(decision, axis=-1)
+    q = np.empty((*m.shape[:-2], 4))  # (x, y, z, w) while it is built
+    for i in range(3):  # the largest diagonal element: the ith vector component first
+        j, k = (i + 1) % 3, (i + 2) % 3
+        pick = choice == i
+        q[..., i] = np.where(pick, 1.0 - trace + 2.0 * m[..., i, i], q[..., i])
+        q[..., j] = np.where(pick, m[..., j, i] + m[..., i, j], q[..., j])
+        q[..., k] = np.where(pick, m[..., k, i] + m[..., i, k], q[..., k])
+        q[..., 3] = np.where(pick, m[..., k, j] - m[..., j, k], q[..., 3])
+    pick = choice == 3  # the trace: w first
+    q[..., 0] = np.where(pick, m[..., 2, 1] - m[..., 1, 2], q[..., 0])
+    q[..., 1] = np.where(pick, m[..., 0, 2] - m[..., 2, 0], q[..., 1])
+    q[..., 2] = np.where(pick, m[..., 1, 0] - m[..., 0, 1], q[..., 2])
+    q[..., 3] = np.where(pick, 1.0 + trace, q[..., 3])
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    wxyz = np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+    return np.asarray(wxyz * np.where(wxyz[..., :1] < 0.0, -1.0, 1.0), dtype=np.float64)
 
 
 def euler_to_matrix(roll: FloatArray | float, pitch: FloatArray | float,
@@ -30,9 +94,18 @@ def euler_to_matrix(roll: FloatArray | float, pitch: FloatArray | float,
     """Rotation R = Rz(yaw) Ry(pitch) Rx(roll) for scalar or (N,) angles [rad]."""
     r, p, y = np.broadcast_arrays(np.asarray(roll, float), np.asarray(pitch, float),
                                   np.asarray(yaw, float))
-    # Extrinsic x, then y, then z (scipy lowercase = extrinsic): R = Rz Ry Rx.
-    angles = np.stack([r, p, y], axis=-1)
-    return Rotation.from_euler("xyz", angles).as_matrix()
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    matrix = np.empty((*r.shape, 3, 3))
+    matrix[..., 0, 0] = cy * cp
+    matrix[..., 0, 1] = cy * sp * sr - sy * cr
+    matrix[..., 0, 2] = cy * sp * cr + sy * sr
+    matrix[..., 1, 0] = sy * cp
+    matrix[..., 1, 1] = sy * sp * sr + cy * cr
+    matrix[..., 1, 2] = sy * sp * cr - cy * sr
+    matrix[..., 2, 0] = -sp
+    matrix[..., 2, 1] = cp * sr
+    matrix[..., 2, 2] = cp * cr
+    return matrix
 
 
 def euler_to_quaternion(roll: FloatArray | float, pitch: FloatArray | float,
@@ -46,8 +119,14 @@ def matrix_to_euler(rotation: FloatArray) -> tuple[FloatArray, FloatArray, Float
 
     pitch is in [-pi/2, pi/2]; the decomposition is unique away from |pitch| = pi/2.
     """
-    angles = Rotation.from_matrix(np.asarray(rotation)).as_euler("xyz")
-    return angles[..., 0], angles[..., 1], angles[..., 2]
+    m = np.asarray(rotation, dtype=np.float64)
+    cos_pitch = np.hypot(m[..., 0, 0], m[..., 1, 0])
+    pitch = np.arctan2(-m[..., 2, 0], cos_pitch)
+    locked = cos_pitch < _GIMBAL_LOCK
+    roll = np.where(locked, 0.0, np.arctan2(m[..., 2, 1], m[..., 2, 2]))
+    yaw = np.where(locked, np.arctan2(-m[..., 0, 1], m[..., 1, 1]),
+                   np.arctan2(m[..., 1, 0], m[..., 0, 0]))
+    return roll, pitch, yaw
 
 
 def quaternion_to_euler(quaternion_wxyz: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -78,7 +78,6 @@ from collections.abc import Callable
 import daqp
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv as _dposv
 
 from cutctl.errors import InputError, SolverError
 from cutctl.ik import step_kernel
@@ -87,6 +86,17 @@ from cutctl.robot.panda import PandaModel
 from cutctl.spatial import FloatArray
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _dposv(a: FloatArray, b: FloatArray, lower: int, overwrite_a: int,
+           overwrite_b: int) -> tuple[FloatArray, FloatArray, int]:
+    """LAPACK's ``dposv`` (scipy.linalg.lapack), imported by the Python step's first call
+    (the compiled step needs no scipy): then this name is LAPACK's function itself."""
+    global _dposv
+    from scipy.linalg.lapack import dposv
+
+    _dposv = dposv  # type: ignore[assignment]
+    return dposv(a, b, lower, overwrite_a, overwrite_b)  # type: ignore[no-any-return]
 _NV = 7
 # The hot path's callables, bound once (a module attribute lookup per call otherwise).
 _frame_jacobian = pin.computeFrameJacobian

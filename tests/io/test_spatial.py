@@ -65,3 +65,49 @@ def test_tiny_angles_are_resolved() -> None:
     for tiny in (1e-6, 1e-9, 1e-12):
         turned = euler_to_quaternion(0.1 + tiny, -0.7, 0.3)
         assert abs(quaternion_angle_between(q, turned) - tiny) < 1e-3 * tiny + 1e-15
+
+
+def test_conversions_equal_scipy_rotation() -> None:
+    """The numpy conversions against scipy's Rotation on random rotations, to rounding."""
+    from scipy.spatial.transform import Rotation
+
+    from cutctl.spatial import matrix_to_quaternion
+
+    rng = np.random.default_rng(7)
+    raw = rng.normal(size=(500, 4))  # not normalised: both normalise
+    raw[:5] = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [-1, 0, 0, 0]]
+    matrices = Rotation.from_quat(raw, scalar_first=True).as_matrix()
+    np.testing.assert_allclose(quaternion_to_matrix(raw), matrices, rtol=0, atol=2e-15)
+    expected = Rotation.from_matrix(matrices).as_quat(scalar_first=True)
+    expected *= np.where(expected[:, :1] < 0.0, -1.0, 1.0)
+    np.testing.assert_allclose(matrix_to_quaternion(matrices), expected, rtol=0, atol=2e-15)
+    # Every branch of Shepperd's choice occurs (trace, and each diagonal element largest).
+    decision = np.stack([matrices[:, 0, 0], matrices[:, 1, 1], matrices[:, 2, 2],
+                         np.trace(matrices, axis1=1, axis2=2)], axis=1)
+    assert set(np.argmax(decision, axis=1)) == {0, 1, 2, 3}
+    # Not quite orthogonal: projected to the nearest rotation first, as scipy does.
+    skewed = matrices[:20] + 1e-7 * rng.normal(size=(20, 3, 3))
+    reference = Rotation.from_matrix(skewed).as_quat(scalar_first=True)
+    reference *= np.where(reference[:, :1] < 0.0, -1.0, 1.0)
+    np.testing.assert_allclose(matrix_to_quaternion(skewed), reference, rtol=0, atol=1e-12)
+    angles = np.column_stack([rng.uniform(-3, 3, 500), rng.uniform(-1.55, 1.55, 500),
+                              rng.uniform(-3, 3, 500)])
+    euler = Rotation.from_euler("xyz", angles).as_matrix()
+    np.testing.assert_allclose(euler_to_matrix(*angles.T), euler, rtol=0, atol=2e-15)
+    np.testing.assert_allclose(np.column_stack(matrix_to_euler(euler)),
+                               Rotation.from_matrix(euler).as_euler("xyz"), rtol=0, atol=1e-13)
+
+
+def test_gimbal_lock_and_bad_matrices() -> None:
+    import pytest
+
+    from cutctl.spatial import matrix_to_quaternion
+
+    locked = euler_to_matrix(0.0, np.pi / 2, 0.7)
+    roll, pitch, yaw = matrix_to_euler(locked)
+    assert roll == 0.0 and abs(pitch - np.pi / 2) < 1e-12
+    np.testing.assert_allclose(euler_to_matrix(roll, pitch, yaw), locked, atol=1e-12)
+    with pytest.raises(ValueError, match="determinant"):
+        matrix_to_quaternion(np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ValueError, match="3, 3"):
+        matrix_to_quaternion(np.eye(4))

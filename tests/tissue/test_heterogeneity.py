@@ -41,9 +41,24 @@ def make_field(config: TissueConfig, seed: int, **changes: float) -> ToughnessFi
                           config.phantom.width, seed)
 
 
-def test_ideal_phantom_is_todays_model_bit_for_bit(config: TissueConfig) -> None:
+def _scipy_euler_to_matrix(roll, pitch, yaw):  # type: ignore[no-untyped-def]
+    """cutctl.spatial.euler_to_matrix as it was when the digest was taken (scipy's)."""
+    from scipy.spatial.transform import Rotation
+
+    r, p, y = np.broadcast_arrays(np.asarray(roll, float), np.asarray(pitch, float),
+                                  np.asarray(yaw, float))
+    return Rotation.from_euler("xyz", np.stack([r, p, y], axis=-1)).as_matrix()
+
+
+def test_ideal_phantom_is_todays_model_bit_for_bit(config: TissueConfig,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     # The ideal phantom keeps today's toughness (cutting.fracture_toughness); the lab
-    # phantom's calibrated mean is heterogeneity.mean_toughness.
+    # phantom's calibrated mean is heterogeneity.mean_toughness. The drive's blade axes
+    # are made as they were then (scipy's Euler angles; cutctl.spatial's own formula now
+    # differs in the last bit), so that the digest tests the model, not its input.
+    import cutctl.sim.tissue.drive as drive_module
+
+    monkeypatch.setattr(drive_module, "euler_to_matrix", _scipy_euler_to_matrix)
     model = build_tissue_model("cutting", config, heterogeneous=False, seed=7)
     assert isinstance(model, CuttingModel) and model.toughness_field is None
     result = drive(model, excision(sawing=Sawing(frequency=3.0)))
@@ -184,3 +199,20 @@ def test_parameters_are_checked(config: TissueConfig) -> None:
         HeterogeneityParameters(1000.0, -0.1, 0.005, 0.0005, 0.2, 0.001)
     with pytest.raises(ConfigError, match=r"heterogeneity\.mean_toughness"):
         HeterogeneityParameters(-1.0, 0.1, 0.005, 0.0005, 0.2, 0.001)
+
+
+@pytest.mark.parametrize("radius", [1, 6, 23])
+def test_field_convolution_is_scipys_bit_for_bit(radius: int) -> None:
+    """correlate_symmetric makes the same field as scipy.ndimage.correlate1d did (the
+    seeded fields of earlier runs and calibrations are unchanged)."""
+    from scipy.ndimage import correlate1d
+
+    from cutctl.sim.tissue.heterogeneity import correlate_symmetric
+
+    offsets = np.arange(-radius, radius + 1, dtype=np.float64)
+    kernel = np.exp(-0.5 * (offsets / (0.4 * radius + 0.3)) ** 2)
+    kernel /= np.sqrt(np.sum(kernel**2))
+    noise = np.random.default_rng(radius).standard_normal((70, 53))
+    for axis in (0, 1):
+        np.testing.assert_array_equal(correlate_symmetric(noise, kernel, axis),
+                                      correlate1d(noise, kernel, axis=axis, mode="constant"))

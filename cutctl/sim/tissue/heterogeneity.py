@@ -18,7 +18,7 @@ coefficient of variation is CV exactly and R > 0 everywhere; ℓ is the
 *correlation length*: log-toughness at two points ℓ apart is correlated
 e^(−1/2) = 0.61. ``g`` is sampled on a grid of square cells (``field_cell``)
 covering the phantom: white noise N(0, 1) on a grid padded by 4 kernel widths,
-convolved along x and then along y with the 1-D Gaussian kernel
+convolved along x and then along y (:func:`correlate_symmetric`) with the 1-D Gaussian kernel
 k(i) ∝ exp(−(i·h)² / ℓ²) (h the cell; the convolution of k with itself is
 the correlation above), normalised so that Σ k² = 1 (unit variance exactly on
 the grid), then cropped to the phantom. The noise comes from
@@ -113,8 +113,6 @@ def gaussian_field(shape: tuple[int, int], correlation_cells: float,
         (nx, ny) field, mean 0, variance 1 at every cell, correlation
         exp(−(Δi² + Δj²)/(2ℓ²)) between cells (Δi, Δj) apart.
     """
-    from scipy.ndimage import correlate1d
-
     sigma = correlation_cells / math.sqrt(2.0)  # kernel width: k * k has width ℓ
     radius = max(1, math.ceil(KERNEL_WIDTHS * sigma))
     offsets = np.arange(-radius, radius + 1, dtype=np.float64)
@@ -122,9 +120,29 @@ def gaussian_field(shape: tuple[int, int], correlation_cells: float,
     kernel /= math.sqrt(float(np.sum(kernel**2)))  # unit variance per axis
     nx, ny = shape
     noise = rng.standard_normal((nx + 2 * radius, ny + 2 * radius))
-    smooth = correlate1d(noise, kernel, axis=0, mode="constant")
-    smooth = correlate1d(smooth, kernel, axis=1, mode="constant")
+    smooth = correlate_symmetric(noise, kernel, axis=0)
+    smooth = correlate_symmetric(smooth, kernel, axis=1)
     return np.ascontiguousarray(smooth[radius:radius + nx, radius:radius + ny])
+
+
+def correlate_symmetric(values: FloatArray, kernel: FloatArray, axis: int) -> FloatArray:
+    """Correlation along ``axis`` with a symmetric odd kernel, zeros beyond the ends.
+
+    out_i = k_0 x_i + sum_{j=r..1} k_j (x_{i-j} + x_{i+j}) (k indexed from the centre,
+    the sum taken from the outermost pair in): exactly the operations, in the same order,
+    of ``scipy.ndimage.correlate1d(values, kernel, axis, mode="constant")`` for a
+    symmetric kernel, so the field is the same bit for bit without importing scipy.
+    """
+    radius = len(kernel) // 2
+    x = np.moveaxis(np.asarray(values, dtype=np.float64), axis, -1)
+    n = x.shape[-1]
+    padded = np.zeros((*x.shape[:-1], n + 2 * radius))
+    padded[..., radius:radius + n] = x
+    out = padded[..., radius:radius + n] * kernel[radius]
+    for j in range(radius, 0, -1):
+        out += (padded[..., radius - j:radius - j + n]
+                + padded[..., radius + j:radius + j + n]) * kernel[radius - j]
+    return np.moveaxis(out, -1, axis)
 
 
 class ToughnessField:
