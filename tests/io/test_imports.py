@@ -72,9 +72,9 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
     assert (tmp_path / "run" / "log.npz").is_file()
     assert loaded(modules, "cutctl.sim") and loaded(modules, "pinocchio")  # it did execute
     assert [p for p in HEAVY if loaded(modules, p)] == []
-    # The path splines are numpy (cutctl.motion.splines): scipy.interpolate, which
-    # imports scipy.optimize, is not loaded either.
-    assert not loaded(modules, "scipy.interpolate")
+    # No scipy at all: the path splines (cutctl.motion.splines), the rotations
+    # (cutctl.spatial), the lab phantom's field and the compiled IK step are numpy or C.
+    assert not loaded(modules, "scipy")
     assert not loaded(modules, "cutctl.render") and not loaded(modules, "cutctl.forces")
 
 
