@@ -106,5 +106,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def console_main() -> None:
+    """The ``cutctl`` console script: :func:`main`, then a fast exit.
+
+    Once the command has returned, its files are written and closed (atomically) and
+    nothing else is left to do, yet the interpreter's own finalisation (tearing down
+    every module, collecting MuJoCo's, Pinocchio's and numpy's objects) takes ~0.15 s
+    more. So: flush stdout and stderr, join any non-daemon thread, run the exit
+    handlers (``atexit``: logging, Ray, ...), then end the process with the exit code.
+    """
+    import atexit
+    import os
+    import threading
+
+    code = main()
+    try:
+        for thread in threading.enumerate():
+            if thread is not threading.main_thread() and not thread.daemon:
+                thread.join()
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BaseException:  # a normal exit reports it: fall back to one
+        sys.exit(code)
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -19,3 +19,36 @@ def test_usage_errors_exit_2_with_one_line(argv: list[str],
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cutctl: error: ")
+
+
+def test_console_script_exits_with_the_codes_and_complete_output(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``python -m cutctl.cli`` (the console script's console_main, which ends with a fast
+    exit): the exit codes of main, every line of output flushed, the files complete."""
+    import json
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from cutctl.paths import TRAJECTORIES_DIR
+    from cutctl.trajectory import Trajectory, load_trajectory, save_trajectory
+
+    example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
+    short = Trajectory(t=example.t[:31], position=example.position[:31],
+                       quaternion=example.quaternion[:31], rho=None, seed=None)
+    save_trajectory(tmp_path / "short.npz", short)
+
+    def run(*argv: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "cutctl.cli", *argv], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+
+    bad = run("execute", "missing.npz", "--out", "x")
+    assert bad.returncode == 2 and bad.stderr.strip().startswith("cutctl: error: ")
+    assert run("--help").returncode == 0
+    done = run("execute", "short.npz", "--out", "run", "--no-plots")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1].startswith("outputs in")  # the last line came out
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert report["status"] == "ok"
+    with np.load(tmp_path / "run" / "log.npz", allow_pickle=False) as log:
+        assert len(log["q"]) == len(log["t"]) > 1000
