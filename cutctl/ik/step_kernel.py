@@ -25,13 +25,13 @@ the Python step (for comparisons); without the built library the Python step run
 from __future__ import annotations
 
 import ctypes
-import importlib.machinery
 import os
 from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
 
+from cutctl.native import check_struct_size, open_library
 from cutctl.spatial import FloatArray
 
 _NV = 7
@@ -63,22 +63,15 @@ class IKStepStruct(ctypes.Structure):
 @lru_cache(maxsize=1)
 def _library() -> ctypes.CDLL | None:
     """The compiled step (None when the package was installed without it)."""
-    here = Path(__file__).resolve().parent
-    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        path = here / f"_ik_step{suffix}"
-        if path.is_file():
-            library = ctypes.CDLL(str(path))
-            # ik_step keeps no argtypes: the prebuilt byref goes through unconverted.
-            library.ik_step.restype = ctypes.c_int
-            library.ik_log3.argtypes = [_p, _p]
-            library.ik_log3.restype = None
-            size = library.ik_step_struct_size
-            size.restype = _i64
-            if size() != ctypes.sizeof(IKStepStruct):
-                raise RuntimeError(f"cutctl.ik._ik_step: struct IKStep is {size()} bytes in C, "
-                                   f"{ctypes.sizeof(IKStepStruct)} here (rebuild)")
-            return library
-    return None
+    library = open_library(Path(__file__).resolve().parent, "_ik_step")
+    if library is not None:
+        # ik_step keeps no argtypes: the prebuilt byref goes through unconverted.
+        library.ik_step.restype = ctypes.c_int
+        library.ik_log3.argtypes = [_p, _p]
+        library.ik_log3.restype = None
+        check_struct_size(library, "ik_step_struct_size", IKStepStruct,
+                          "cutctl.ik._ik_step: struct IKStep")
+    return library
 
 
 def built() -> bool:

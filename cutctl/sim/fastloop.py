@@ -32,7 +32,6 @@ reference, ideal and lab, turned phantom too). What it saves is the interpreter:
 from __future__ import annotations
 
 import ctypes
-import importlib.machinery
 import math
 import os
 import time
@@ -44,6 +43,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from cutctl.native import check_struct_size, open_library
 from cutctl.sim.tissue.cutting import CuttingModel
 from cutctl.sim.tissue.null import NoTissueModel
 from cutctl.sim.tissue.viscoelastic import ViscoelasticModel
@@ -112,22 +112,15 @@ class _Viscoelastic(ctypes.Structure):
 @lru_cache(maxsize=1)
 def _library() -> ctypes.CDLL | None:
     """The compiled loop (None when the package was installed without it)."""
-    here = Path(__file__).resolve().parent
-    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        path = here / f"_fastloop{suffix}"
-        if path.is_file():
-            library = ctypes.CDLL(str(path))
-            library.loop_run.argtypes = [ctypes.POINTER(_Loop), _i64, _i64]
-            library.loop_run.restype = ctypes.c_int
-            for name, structure in (("loop", _Loop), ("cutting", _Cutting),
-                                    ("viscoelastic", _Viscoelastic)):
-                size = getattr(library, f"{name}_struct_size")
-                size.restype = _i64
-                if size() != ctypes.sizeof(structure):
-                    raise RuntimeError(f"cutctl.sim._fastloop: struct {name} is {size()} bytes "
-                                       f"in C, {ctypes.sizeof(structure)} here (rebuild)")
-            return library
-    return None
+    library = open_library(Path(__file__).resolve().parent, "_fastloop")
+    if library is not None:
+        library.loop_run.argtypes = [ctypes.POINTER(_Loop), _i64, _i64]
+        library.loop_run.restype = ctypes.c_int
+        for name, structure in (("loop", _Loop), ("cutting", _Cutting),
+                                ("viscoelastic", _Viscoelastic)):
+            check_struct_size(library, f"{name}_struct_size", structure,
+                              f"cutctl.sim._fastloop: struct {name}")
+    return library
 
 
 @lru_cache(maxsize=1)

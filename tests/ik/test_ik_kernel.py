@@ -25,6 +25,7 @@ from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
+from tests.ik.helpers import random_start
 
 STEP_TOLERANCE = 1e-12  # [rad]
 DT = 1e-3  # [s]
@@ -105,13 +106,7 @@ def test_steps_on_random_targets_agree(panda: PandaModel, settings: IKSettings,
     # eigenvalue (c_post² + λ) / c_pos², and the rounding it amplifies, scale with it.
     tolerance = STEP_TOLERANCE * max(1.0, settings.position_cost**2)
     for _ in range(20):
-        q = panda.q_home + rng.uniform(-0.1, 0.1, 7)
-        pose = panda.blade_pose_world(q)
-        current = PoseTarget(pose.translation + reach * rng.normal(size=3),
-                             pin.exp3(reach * rng.normal(size=3)) @ pose.rotation,
-                             0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
-        target_next = PoseTarget(current.position, current.rotation,
-                                 0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
+        q, current, target_next = random_start(panda, rng, reach)
         python.reset(q, current)
         compiled.reset(q, current)
         for _ in range(3):  # the current target rolls on, the clearance bound is kept

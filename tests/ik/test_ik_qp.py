@@ -16,6 +16,7 @@ import pytest
 from cutctl.ik.base import IKSettings, PoseTarget
 from cutctl.ik.pinocchio_qp import PinocchioQPBackend
 from cutctl.robot.panda import PandaModel
+from tests.ik.helpers import random_start
 
 
 def reference_step(panda: PandaModel, settings: IKSettings, q: np.ndarray,
@@ -66,13 +67,7 @@ def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
     for _ in range(20):
         # Well-conditioned and clear of the limits; the posture task then asks for a
         # self-motion of g_post (q_home − q) ≤ 1 mrad a tick, inside the velocity box.
-        q = panda.q_home + rng.uniform(-0.1, 0.1, 7)
-        pose = panda.blade_pose_world(q)
-        current = PoseTarget(pose.translation + reach * rng.normal(size=3),
-                             pin.exp3(reach * rng.normal(size=3)) @ pose.rotation,
-                             0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
-        target_next = PoseTarget(current.position, current.rotation,
-                                 0.01 * rng.normal(size=3), 0.02 * rng.normal(size=3))
+        q, current, target_next = random_start(panda, rng, reach)
         backend.reset(q, current)
         step = backend.step(target_next, dt) - q
         expected = reference_step(panda, settings, q, current, target_next, dt)
