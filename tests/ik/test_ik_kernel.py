@@ -25,7 +25,7 @@ from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
-from tests.ik.helpers import random_start
+from tests.ik.helpers import limit_stream, random_start
 
 STEP_TOLERANCE = 1e-12  # [rad]
 DT = 1e-3  # [s]
@@ -122,21 +122,9 @@ def test_steps_on_random_targets_agree(panda: PandaModel, settings: IKSettings,
 
 def _limit_stream(panda: PandaModel, settings: IKSettings, upper: bool, ticks: int = 400
                   ) -> tuple[np.ndarray, list[PoseTarget]]:
-    """Targets that drive joint 4 at 1 rad/s from 0.25 rad inside its range into its
-    limit (past it from tick 250), and the start configuration."""
-    joint = 3
-    q0 = panda.q_home.copy()
-    margin_limit = (panda.limits.q_max[joint] - settings.joint_margin if upper
-                    else panda.limits.q_min[joint] + settings.joint_margin)
-    direction = 1.0 if upper else -1.0
-    q0[joint] = margin_limit - direction * 0.25
-    targets = []
-    for k in range(ticks):
-        qk = q0.copy()
-        qk[joint] += direction * 1e-3 * k  # [rad]
-        pose = panda.blade_pose_world(qk)
-        targets.append(PoseTarget(pose.translation, pose.rotation,
-                                  0.01 * np.ones(3), 0.02 * np.ones(3)))
+    """Targets that drive joint 4 into its limit (:func:`tests.ik.helpers.limit_stream`,
+    with twists), and the start configuration."""
+    q0, targets, _ = limit_stream(panda, settings.joint_margin, upper, ticks, twist=True)
     return q0, targets
 
 

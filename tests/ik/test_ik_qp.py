@@ -16,7 +16,7 @@ import pytest
 from cutctl.ik.base import IKSettings, PoseTarget
 from cutctl.ik.pinocchio_qp import PinocchioQPBackend
 from cutctl.robot.panda import PandaModel
-from tests.ik.helpers import random_start
+from tests.ik.helpers import limit_stream, random_start
 
 
 def reference_step(panda: PandaModel, settings: IKSettings, q: np.ndarray,
@@ -92,17 +92,7 @@ def test_steps_across_the_limit_band_match_the_box_qp(panda: PandaModel, upper: 
     settings = IKSettings(solver=solver)
     dt = 1e-3
     joint = 3
-    q0 = panda.q_home.copy()
-    margin_limit = (panda.limits.q_max[joint] - settings.joint_margin if upper
-                    else panda.limits.q_min[joint] + settings.joint_margin)
-    direction = 1.0 if upper else -1.0
-    q0[joint] = margin_limit - direction * 0.25
-    targets = []
-    for k in range(400):
-        qk = q0.copy()
-        qk[joint] += direction * 1e-3 * k  # [rad]; past the limit from tick 250
-        pose = panda.blade_pose_world(qk)
-        targets.append(PoseTarget.static(pose.translation, pose.rotation))
+    q0, targets, margin_limit = limit_stream(panda, settings.joint_margin, upper)
     backend = PinocchioQPBackend(panda, settings)
     backend.reset(q0, targets[0])
     band_steps = 0
