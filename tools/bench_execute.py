@@ -36,6 +36,7 @@ Usage: python tools/bench_execute.py [--root DIR] [--repeats 3] [--process-runs 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -205,16 +206,42 @@ def bench_execute(api: dict[str, Any], trajectory_path: Path, repeats: int) -> N
               f"C / Python speed {med['rtf_loop'] / py['rtf']:.1f}x")
 
 
-def _run_process(command: list[str], cwd: Path) -> tuple[float, float, int]:
-    """Wall time [s], peak RSS [MB] and exit code of one child process."""
-    env = dict(os.environ, PYTHONPATH=str(cwd))
+# The children are started by a small launcher process made before this benchmark grows:
+# Linux counts, in a child's peak RSS (ru_maxrss), the memory of the process it was
+# forked or vforked from until its exec, so children of this ~400 MB process would all
+# report >= 400 MB. The launcher (a bare interpreter, ~10 MB) forks them instead.
+_LAUNCHER = r"""
+import json, os, subprocess, sys, time
+for line in sys.stdin:
+    job = json.loads(line)
     start = time.perf_counter()
-    child = subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL)
+    child = subprocess.Popen(job["command"], cwd=job["cwd"], env=job["env"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _, status, usage = os.wait4(child.pid, 0)
     wall = time.perf_counter() - start
-    child.returncode = os.waitstatus_to_exitcode(status)
-    return wall, usage.ru_maxrss / 1024.0, child.returncode
+    print(json.dumps([wall, usage.ru_maxrss / 1024.0, os.waitstatus_to_exitcode(status)]),
+          flush=True)
+"""
+_launcher: subprocess.Popen[str] | None = None
+
+
+def start_launcher() -> None:
+    """Start the launcher now, while this process is small (see :data:`_LAUNCHER`)."""
+    global _launcher
+    _launcher = subprocess.Popen([sys.executable, "-c", _LAUNCHER], stdin=subprocess.PIPE,
+                                 stdout=subprocess.PIPE, text=True)
+
+
+def _run_process(command: list[str], cwd: Path) -> tuple[float, float, int]:
+    """Wall time [s], peak RSS [MB] and exit code of one child process (by the launcher)."""
+    if _launcher is None or _launcher.stdin is None or _launcher.stdout is None:
+        start_launcher()
+    assert _launcher is not None and _launcher.stdin is not None and _launcher.stdout is not None
+    env = dict(os.environ, PYTHONPATH=str(cwd))
+    _launcher.stdin.write(json.dumps({"command": command, "cwd": str(cwd), "env": env}) + "\n")
+    _launcher.stdin.flush()
+    wall, peak_mb, code = json.loads(_launcher.stdout.readline())
+    return float(wall), float(peak_mb), int(code)
 
 
 def _process_parts(wall: float, report_path: Path) -> dict[str, float]:
@@ -318,6 +345,7 @@ def main() -> int:
     parser.add_argument("--process-runs", type=int, default=3, help="whole-process runs")
     parser.add_argument("--skip", default="", help=f"comma-separated of {', '.join(SECTIONS)}")
     args = parser.parse_args()
+    start_launcher()  # before this process imports and allocates (peak RSS of children)
     root = args.root.resolve()
     sys.path.insert(0, str(root))
     skip = {s for s in args.skip.split(",") if s}
