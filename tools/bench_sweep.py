@@ -68,6 +68,9 @@ def main() -> int:
     root = args.root.resolve()
     sys.path.insert(0, str(root))
     os.environ["PYTHONPATH"] = str(root)  # the workers import the same checkout
+    # Ray's workers put the driver's working directory first on their path: run from the
+    # checkout, or they would import the one the benchmark was started in.
+    os.chdir(root)
     import cutctl
 
     one, five, _ = os.getloadavg()
