@@ -127,19 +127,34 @@ def _library() -> ctypes.CDLL | None:
 def _mujoco_functions() -> tuple[int, ...]:
     """Addresses of MuJoCo's functions in the libmujoco the mujoco package loaded."""
     folder = Path(mujoco.__file__).resolve().parent
-    candidates = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    candidates = [*sorted(folder.glob("libmujoco.so*")), *sorted(folder.glob("libmujoco*.dylib")),
+                  *sorted(folder.glob("mujoco*.dll"))]
     if not candidates:
         raise RuntimeError(f"no libmujoco in {folder}")
     library = ctypes.CDLL(str(candidates[0]))
-    return tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
-                 for name in _MJ_FUNCTIONS)
+    addresses = tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
+                      for name in _MJ_FUNCTIONS)
+    if not all(addresses):
+        raise RuntimeError(f"{candidates[0]} lacks one of {', '.join(_MJ_FUNCTIONS)}")
+    return addresses
+
+
+@lru_cache(maxsize=1)
+def _mujoco_reachable() -> bool:
+    """Whether MuJoCo's library and functions can be found (else: the Python loop)."""
+    try:
+        _mujoco_functions()
+    except (RuntimeError, OSError, AttributeError):
+        return False
+    return True
 
 
 def available() -> bool:
-    """True if the compiled loop is built (and not switched off by ``CUTCTL_LOOP=python``)."""
+    """True if the compiled loop is built, MuJoCo's library is found, and
+    ``CUTCTL_LOOP=python`` does not switch it off."""
     if os.environ.get("CUTCTL_LOOP", "").lower() == "python":
         return False
-    return _library() is not None
+    return _library() is not None and _mujoco_reachable()
 
 
 def supports(model: mujoco.MjModel, tissue: Any) -> bool:

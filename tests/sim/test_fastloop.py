@@ -169,3 +169,18 @@ def test_mirror_round_trip_keeps_a_mid_cut_state() -> None:
     # The queue's last mark is still the one a tick in the same cell deepens.
     last = model.kerf._last
     assert last is not None and last is model.kerf._pending[-1]
+
+
+def test_without_mujocos_library_the_python_loop_runs(scene, reference,  # type: ignore[no-untyped-def]
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where MuJoCo's shared library cannot be found (another platform's file name, a
+    stripped build), the compiled loop stands down instead of failing the run."""
+    monkeypatch.setattr(fastloop, "_mujoco_reachable", lambda: False)
+    assert not fastloop.available()
+    short = JointReference(reference.t[:50], reference.q[:50], reference.qd[:50],
+                           reference.qdd[:50])
+    record = simulate(scene, short, load_tissue_model("cutting"))
+    assert record.report["loop"] == "python" and record.q.shape == (50, 7)
+    monkeypatch.setenv("CUTCTL_LOOP", "python")
+    monkeypatch.undo()
+    assert fastloop.available()
