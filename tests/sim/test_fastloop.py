@@ -181,6 +181,5 @@ def test_without_mujocos_library_the_python_loop_runs(scene, reference,  # type:
                            reference.qdd[:50])
     record = simulate(scene, short, load_tissue_model("cutting"))
     assert record.report["loop"] == "python" and record.q.shape == (50, 7)
-    monkeypatch.setenv("CUTCTL_LOOP", "python")
     monkeypatch.undo()
-    assert fastloop.available()
+    assert fastloop.available()  # found again once MuJoCo's library is
