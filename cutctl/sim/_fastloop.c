@@ -14,6 +14,13 @@
  * writes as a pointer into it (those buffers never move for the data's lifetime).
  * Nothing here allocates; every buffer belongs to the Python caller.
  *
+ * One departure in how, not in what: where the controller has a model of its own (lab),
+ * the Python tick runs mj_setState + mj_step1 on it; this tick copies q, qd in and calls
+ * only the functions of mj_step1 whose results the law reads (mj_kinematics, mj_comPos,
+ * mj_makeM, mj_comVel, mj_passive, mj_rne), in mj_step1's order: the same values bit for
+ * bit (tests/sim/test_fastloop.py), 3.4 us a tick less. Without those functions in the
+ * library (older MuJoCo), mj_step1 as in Python.
+ *
  * The tissue models are transcriptions of cutctl/sim/tissue/cutting.py (with
  * kerf.py, engagement.py and heterogeneity.py's ToughnessField.at) and
  * viscoelastic.py; their docstrings hold the physics.
@@ -77,19 +84,24 @@ typedef struct {
     double viscosity, stiffness, half_length, half_width, thickness;
 } Viscoelastic;
 
+typedef void (*rne_fn)(const void *m, void *d, int flg_acc, mjtNum *result);
+
 typedef struct {
     /* MuJoCo functions */
     void *step1, *step2, *get_state, *set_state, *object_velocity, *mul_m, *apply_ft, *mat2quat;
+    /* the controller's pass (minimal_control): mj_kinematics, mj_comPos, mj_makeM,
+     * mj_comVel, mj_passive, mj_rne */
+    void *kinematics, *com_pos, *make_m, *com_vel, *passive, *rne;
     /* plant and controller model/data (the same when not separate) */
     void *model, *data, *control_model, *control_data;
     int32_t separate, nv, state_size, state_sig, obj_site, site, body, feed_load, delay;
-    int32_t tissue_kind, weight_along_z, rotated;
+    int32_t tissue_kind, weight_along_z, rotated, minimal_control;
     double dt, stiffness, damping; /* [s], w^2 [1/s^2], 2 zeta w [1/s] */
     /* views into the plant's data */
     double *tip, *mount_position, *blade_xmat, *mount_xmat, *com, *xfrc_body, *sensor;
     double *ctrl, *qfrc_applied, *qvel;
     /* views into the controller's data */
-    double *control_bias, *control_passive;
+    double *control_bias, *control_passive, *control_qpos, *control_qvel;
     /* the run's inputs */
     const double *reference_acceleration; /* (n, nv) */
     const double *joint_noise; /* (n, nv) or NULL */
@@ -523,7 +535,22 @@ int loop_run(Loop *s, int64_t begin, int64_t end) {
         }
         /* 3. The command. */
         double *state = s->log_state + (size_t)state_size * (size_t)k;
-        if (s->separate) {
+        if (s->separate && s->minimal_control) {
+            /* What the law reads of the controller's model at (q, qd): M (mj_makeM after
+             * the kinematics and the composite inertias), the bias C qd + g (mj_rne after
+             * mj_comVel) and the passive forces: the same functions mj_step1 calls for
+             * them, in its order, so the same values; without the rest of its pipeline
+             * (checks, sensors, collision, constraints), which the law does not read. */
+            memcpy(s->control_qpos, state, (size_t)nv * sizeof(double));
+            memcpy(s->control_qvel, state + nv, (size_t)nv * sizeof(double));
+            void *cm = s->control_model, *cd = s->control_data;
+            ((step_fn)s->kinematics)(cm, cd);
+            ((step_fn)s->com_pos)(cm, cd);
+            ((step_fn)s->make_m)(cm, cd);
+            ((step_fn)s->com_vel)(cm, cd);
+            ((step_fn)s->passive)(cm, cd);
+            ((rne_fn)s->rne)(cm, cd, 0, s->control_bias);
+        } else if (s->separate) {
             set_state(s->control_model, s->control_data, state, s->state_sig);
             step1(s->control_model, s->control_data);
         }

@@ -26,7 +26,10 @@ environment forces the Python loop (for comparisons).
 The C tick is the Python tick's transcription, built with ``-ffp-contract=off``: the
 two agree to rounding (``tests/sim/test_fastloop.py`` runs both on the same
 reference, ideal and lab, turned phantom too). What it saves is the interpreter:
-~60 Python-level operations and a dozen MuJoCo binding calls a tick.
+~60 Python-level operations and a dozen MuJoCo binding calls a tick. In the lab it also
+runs, on the controller's own model, only the functions of ``mj_step1`` whose results
+the law reads (:data:`_MJ_CONTROL_FUNCTIONS`; the same values bit for bit, 3.4 us a tick
+less; :data:`MINIMAL_CONTROL` False: ``mj_step1`` as the Python tick).
 """
 
 from __future__ import annotations
@@ -52,6 +55,11 @@ TISSUE_KINDS = {NoTissueModel: 0, CuttingModel: 1, ViscoelasticModel: 2}
 CHUNK_TICKS = 2000  # ticks per call: the progress bar and Ctrl-C act between calls
 _MJ_FUNCTIONS = ("mj_step1", "mj_step2", "mj_getState", "mj_setState", "mj_objectVelocity",
                  "mj_mulM", "mj_applyFT", "mju_mat2Quat")
+# The controller model's pass without the rest of mj_step1 (Loop.minimal_control); used
+# when the library has all of them (mj_makeM is MuJoCo >= 3.2.?: else mj_step1).
+_MJ_CONTROL_FUNCTIONS = ("mj_kinematics", "mj_comPos", "mj_makeM", "mj_comVel", "mj_passive",
+                         "mj_rne")
+MINIMAL_CONTROL = True  # the controller's minimal pass where available (False: mj_step1)
 
 _p = ctypes.c_void_p
 _i32 = ctypes.c_int32
@@ -63,14 +71,17 @@ class _Loop(ctypes.Structure):
     _fields_ = [
         *[(name, _p) for name in ("step1", "step2", "get_state", "set_state",
                                   "object_velocity", "mul_m", "apply_ft", "mat2quat")],
+        *[(name, _p) for name in ("kinematics", "com_pos", "make_m", "com_vel", "passive",
+                                  "rne")],
         *[(name, _p) for name in ("model", "data", "control_model", "control_data")],
         *[(name, _i32) for name in ("separate", "nv", "state_size", "state_sig", "obj_site",
                                     "site", "body", "feed_load", "delay", "tissue_kind",
-                                    "weight_along_z", "rotated")],
+                                    "weight_along_z", "rotated", "minimal_control")],
         *[(name, _f64) for name in ("dt", "stiffness", "damping")],
         *[(name, _p) for name in ("tip", "mount_position", "blade_xmat", "mount_xmat", "com",
                                   "xfrc_body", "sensor", "ctrl", "qfrc_applied", "qvel",
-                                  "control_bias", "control_passive",
+                                  "control_bias", "control_passive", "control_qpos",
+                                  "control_qvel",
                                   "reference_acceleration", "joint_noise", "ft_error",
                                   "friction", "phantom_origin", "phantom_rotation",
                                   "compensation", "compensation_z", "weight",
@@ -137,6 +148,22 @@ def _mujoco_functions() -> tuple[int, ...]:
     if not all(addresses):
         raise RuntimeError(f"{candidates[0]} lacks one of {', '.join(_MJ_FUNCTIONS)}")
     return addresses
+
+
+@lru_cache(maxsize=1)
+def _control_functions() -> tuple[int, ...] | None:
+    """Addresses of :data:`_MJ_CONTROL_FUNCTIONS` (None if the library lacks one)."""
+    _mujoco_functions()  # the same library, found and checked
+    folder = Path(mujoco.__file__).resolve().parent
+    candidates = [*sorted(folder.glob("libmujoco.so*")), *sorted(folder.glob("libmujoco*.dylib")),
+                  *sorted(folder.glob("mujoco*.dll"))]
+    library = ctypes.CDLL(str(candidates[0]))
+    try:
+        addresses = tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
+                          for name in _MJ_CONTROL_FUNCTIONS)
+    except AttributeError:
+        return None
+    return addresses if all(addresses) else None
 
 
 @lru_cache(maxsize=1)
@@ -297,6 +324,10 @@ def run(*, model: mujoco.MjModel, data: mujoco.MjData, control_model: mujoco.MjM
     s = _Loop()
     (s.step1, s.step2, s.get_state, s.set_state, s.object_velocity, s.mul_m, s.apply_ft,
      s.mat2quat) = _mujoco_functions()
+    control = _control_functions() if MINIMAL_CONTROL else None
+    if control is not None:
+        s.kinematics, s.com_pos, s.make_m, s.com_vel, s.passive, s.rne = control
+    s.minimal_control = int(control is not None)
     s.model, s.data = model._address, data._address
     s.control_model, s.control_data = control_model._address, control_data._address
     s.separate, s.nv, s.state_size, s.state_sig = int(separate), model.nv, log_state.shape[1], \
@@ -312,6 +343,7 @@ def run(*, model: mujoco.MjModel, data: mujoco.MjData, control_model: mujoco.MjM
         "sensor": data.sensordata[force_sensor_adr:force_sensor_adr + 6],
         "ctrl": data.ctrl, "qfrc_applied": data.qfrc_applied, "qvel": data.qvel,
         "control_bias": control_data.qfrc_bias, "control_passive": control_data.qfrc_passive,
+        "control_qpos": control_data.qpos, "control_qvel": control_data.qvel,
     }
     load_neg = np.zeros(6)
     rotation = (np.ascontiguousarray(phantom_rotation, dtype=np.float64)

@@ -183,3 +183,22 @@ def test_without_mujocos_library_the_python_loop_runs(scene, reference,  # type:
     assert record.report["loop"] == "python" and record.q.shape == (50, 7)
     monkeypatch.undo()
     assert fastloop.available()  # found again once MuJoCo's library is
+
+
+def test_the_controllers_minimal_pass_is_mj_step1s_values(scene, reference,  # type: ignore[no-untyped-def]
+                                                          monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    """Lab (the controller has a model of its own): the C tick's pass over it (kinematics,
+    composite inertia, M, velocities, passive and bias forces: mj_step1's functions, in its
+    order) gives bit for bit what mj_step1 on that model gives."""
+    assert fastloop._control_functions() is not None
+    runs = []
+    for minimal in (False, True):
+        monkeypatch.setattr(fastloop, "MINIMAL_CONTROL", minimal)
+        tissue = load_tissue_model("cutting", heterogeneous=True, seed=4)
+        runs.append(simulate(scene, reference, tissue, realism=realism_profile("lab"),
+                             noise_seed=4, compiled=True))
+    full, minimal_run = runs
+    assert minimal_run.in_tissue.sum() > 1000
+    for name in ("q", "qd", "tau", "pose_sim", "force", "torque"):
+        np.testing.assert_array_equal(getattr(minimal_run, name), getattr(full, name), name)
