@@ -43,8 +43,12 @@ def summarise_execution(report: dict[str, Any]) -> str:
     timing = report.get("timing")
     if timing and "realtime_factor" in timing:
         stages = timing["stages"]
+        ran = [f"{what} in {where}" for what, where in (
+            ("tick", (report.get("execution") or {}).get("loop")),
+            ("IK step", (report.get("ik") or {}).get("kernel"))) if where]
         lines.append(f"timing: {timing['sim_s']:.2f} s simulated in {timing['wall_s']:.2f} s "
                      f"(x{timing['realtime_factor']:.1f} real time); whole run "
                      f"{stages.get('total_s', 0.0):.2f} s "
-                     f"(x{timing.get('total_realtime_factor', 0.0):.1f} real time)")
+                     f"(x{timing.get('total_realtime_factor', 0.0):.1f} real time)"
+                     + (f"; {', '.join(ran)}" if ran else ""))
     return "\n".join(lines)
