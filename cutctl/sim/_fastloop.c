@@ -155,7 +155,7 @@ static void kerf_commit(Cutting *c, double time) {
     c->oldest = c->pending_head < c->pending_tail ? c->pending_time[c->pending_head] : INFINITY;
 }
 
-/* Returns 0, or -1 when the pending queue is full (cannot happen with one mark a tick). */
+/* Returns 0, or -1 when the pending queue is full (a wrongly sized queue). */
 static int kerf_mark(Cutting *c, double time, double x, double y, double depth) {
     double fx = (x - c->kerf_x0) * c->kerf_inv_cell;
     double fy = (y - c->kerf_y0) * c->kerf_inv_cell;
@@ -169,18 +169,8 @@ static int kerf_mark(Cutting *c, double time, double x, double y, double depth) 
         return 0;
     }
     if (depth <= c->depth[k]) return 0;
-    if (c->pending_tail == c->pending_capacity) {
-        int64_t count = c->pending_tail - c->pending_head;
-        if (c->pending_head == 0) return -1;
-        memmove(c->pending_time, c->pending_time + c->pending_head, (size_t)count * sizeof(double));
-        memmove(c->pending_index, c->pending_index + c->pending_head,
-                (size_t)count * sizeof(int64_t));
-        memmove(c->pending_depth, c->pending_depth + c->pending_head,
-                (size_t)count * sizeof(double));
-        c->last = c->last >= c->pending_head ? c->last - c->pending_head : -1;
-        c->pending_head = 0;
-        c->pending_tail = count;
-    }
+    /* The queue holds a mark a tick of the run (fastloop.CuttingMirror sizes it so). */
+    if (c->pending_tail == c->pending_capacity) return -1;
     if (c->pending_head == c->pending_tail) c->oldest = time;
     int64_t i = c->pending_tail++;
     c->pending_time[i] = time;

@@ -135,35 +135,48 @@ def _library() -> ctypes.CDLL | None:
 
 
 @lru_cache(maxsize=1)
-def _mujoco_functions() -> tuple[int, ...]:
-    """Addresses of MuJoCo's functions in the libmujoco the mujoco package loaded."""
+def _mujoco_library() -> ctypes.CDLL:
+    """The libmujoco the mujoco package loaded (opened again: the same library).
+
+    Raises:
+        RuntimeError: None is found beside the package.
+    """
     folder = Path(mujoco.__file__).resolve().parent
     candidates = [*sorted(folder.glob("libmujoco.so*")), *sorted(folder.glob("libmujoco*.dylib")),
                   *sorted(folder.glob("mujoco*.dll"))]
     if not candidates:
         raise RuntimeError(f"no libmujoco in {folder}")
-    library = ctypes.CDLL(str(candidates[0]))
-    addresses = tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
-                      for name in _MJ_FUNCTIONS)
-    if not all(addresses):
-        raise RuntimeError(f"{candidates[0]} lacks one of {', '.join(_MJ_FUNCTIONS)}")
+    return ctypes.CDLL(str(candidates[0]))
+
+
+def _addresses(names: tuple[str, ...]) -> tuple[int, ...] | None:
+    """Addresses of MuJoCo's functions ``names`` (None if the library lacks one)."""
+    library = _mujoco_library()
+    try:
+        addresses = tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
+                          for name in names)
+    except AttributeError:
+        return None
+    return addresses if all(addresses) else None
+
+
+@lru_cache(maxsize=1)
+def _mujoco_functions() -> tuple[int, ...]:
+    """Addresses of :data:`_MJ_FUNCTIONS`.
+
+    Raises:
+        RuntimeError: No libmujoco, or it lacks one of them.
+    """
+    addresses = _addresses(_MJ_FUNCTIONS)
+    if addresses is None:
+        raise RuntimeError(f"libmujoco lacks one of {', '.join(_MJ_FUNCTIONS)}")
     return addresses
 
 
 @lru_cache(maxsize=1)
 def _control_functions() -> tuple[int, ...] | None:
     """Addresses of :data:`_MJ_CONTROL_FUNCTIONS` (None if the library lacks one)."""
-    _mujoco_functions()  # the same library, found and checked
-    folder = Path(mujoco.__file__).resolve().parent
-    candidates = [*sorted(folder.glob("libmujoco.so*")), *sorted(folder.glob("libmujoco*.dylib")),
-                  *sorted(folder.glob("mujoco*.dll"))]
-    library = ctypes.CDLL(str(candidates[0]))
-    try:
-        addresses = tuple(int(ctypes.cast(getattr(library, name), _p).value or 0)
-                          for name in _MJ_CONTROL_FUNCTIONS)
-    except AttributeError:
-        return None
-    return addresses if all(addresses) else None
+    return _addresses(_MJ_CONTROL_FUNCTIONS)
 
 
 @lru_cache(maxsize=1)

@@ -129,7 +129,6 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     log_quat = np.empty((n, 4))  # blade axes, phantom frame, wxyz
     log_sensor = np.empty((n, 6))  # the raw reading with its error, compensated after
     log_tissue = np.empty((n, 4))  # the tissue model's force (phantom frame), in tissue
-    stamps = [array("q", bytes(8 * n)) for _ in range(4)]  # clock [ns] at each part's start
 
     body = scene.scalpel_body_id
     site = scene.blade_site_id
@@ -191,7 +190,6 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
     compute = controller.compute_from_state
     dot, subtract = np.dot, np.subtract
     tissue_wrench = tissue.wrench
-    stamp_control, stamp_tissue, stamp_step, stamp_log = stamps
     clock = time.perf_counter_ns
     from cutctl.sim import fastloop
 
@@ -226,6 +224,8 @@ def simulate(scene: Scene, reference: JointReference, tissue: TissueModel,
             log_position=log_position, log_quat=log_quat, log_sensor=log_sensor,
             log_tissue=log_tissue, stamps=stamp_table, bar=bar)
     else:  # the reference implementation, tick by tick in Python
+        stamps = [array("q", bytes(8 * n)) for _ in range(4)]  # clock [ns] at part starts
+        stamp_control, stamp_tissue, stamp_step, stamp_log = stamps
         for k in range(n):
             stamp_control[k] = clock()
             # 1. Kinematics and dynamics at (q_k, qd_k).
