@@ -170,9 +170,14 @@ def make_quaternions_continuous(quaternion_wxyz: FloatArray) -> FloatArray:
 
 
 def skew(vector: FloatArray) -> FloatArray:
-    """3x3 cross-product matrix [v]x such that [v]x @ u = v x u."""
-    x, y, z = vector
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    """(…, 3, 3) cross-product matrices [v]x, [v]x @ u = v x u, of (…, 3) vectors."""
+    v = np.asarray(vector, dtype=np.float64)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    matrix = np.zeros((*v.shape[:-1], 3, 3))
+    matrix[..., 0, 1], matrix[..., 0, 2] = -z, y
+    matrix[..., 1, 0], matrix[..., 1, 2] = z, -x
+    matrix[..., 2, 0], matrix[..., 2, 1] = -y, x
+    return matrix
 
 
 def pose_to_vector(position: FloatArray, rotation: FloatArray) -> FloatArray:

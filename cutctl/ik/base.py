@@ -24,15 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from cutctl.errors import InputError
 from cutctl.spatial import FloatArray
-
-if TYPE_CHECKING:
-    pass
 
 BACKEND_NAMES = ("pinocchio", "mink")
 SOLVER_NAMES = ("daqp", "osqp")

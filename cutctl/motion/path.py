@@ -31,7 +31,7 @@ import numpy as np
 from cutctl.errors import InputError
 from cutctl.motion import quaternions
 from cutctl.motion.splines import RotationCubic, not_a_knot_spline
-from cutctl.spatial import FloatArray
+from cutctl.spatial import FloatArray, quaternion_to_matrix
 from cutctl.trajectory import Trajectory
 
 # Step of the central difference giving d²w/ds² of the rotation spline [s].
@@ -124,7 +124,7 @@ class SplinePath:
         s = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, self.s_end)
         # Body-frame angular rate [rad/s] and acceleration [rad/s^2].
         quaternion, omega_body, domega_body = self._rotation.evaluate(s)
-        matrices = quaternions.to_matrix(quaternion)
+        matrices = quaternion_to_matrix(quaternion)
         position = self._position.derivatives(s, 3 if order >= 3 else 2)
         zeros = np.zeros((s.shape[0], 3))
         d3p = zeros

@@ -1,8 +1,9 @@
-"""Unit quaternions q = (w, x, y, z) in numpy: products, rotation vectors, matrices.
+"""Unit quaternions q = (w, x, y, z) in numpy: products and rotation vectors.
 
 The operations the motion layer needs, vectorised over leading axes, so that it needs
 no ``scipy.spatial.transform`` (whose import loads all of ``scipy.spatial``: k-d trees,
-qhull, ``scipy.sparse``; a sixth of a second at start-up). Each agrees with the
+qhull, ``scipy.sparse``). Matrices are :func:`cutctl.spatial.quaternion_to_matrix`'s.
+Each agrees with the
 corresponding ``scipy.spatial.transform.Rotation`` operation to rounding
 (tests/motion/test_quaternions.py), signs included: a product is normalised as scipy
 normalises it, and :func:`to_rotvec` takes the representative with w >= 0.
@@ -69,15 +70,3 @@ def to_rotvec(quaternion: FloatArray) -> FloatArray:
     scale = np.where(small, 2.0 + angle ** 2 / 12.0 + 7.0 * angle ** 4 / 2880.0,
                      safe / np.sin(0.5 * safe))
     return np.asarray(scale * q[..., 1:], dtype=np.float64)
-
-
-def to_matrix(quaternion: FloatArray) -> FloatArray:
-    """(…, 3, 3) rotation matrices of (…, 4) unit quaternions."""
-    q = np.asarray(quaternion, dtype=np.float64)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    xx, yy, zz, ww = x * x, y * y, z * z, w * w
-    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
-    rows = [np.stack([xx - yy - zz + ww, 2.0 * (xy - zw), 2.0 * (xz + yw)], axis=-1),
-            np.stack([2.0 * (xy + zw), -xx + yy - zz + ww, 2.0 * (yz - xw)], axis=-1),
-            np.stack([2.0 * (xz - yw), 2.0 * (yz + xw), -xx - yy + zz + ww], axis=-1)]
-    return np.stack(rows, axis=-2)

@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from cutctl.motion import quaternions
 from cutctl.spatial import FloatArray
+from cutctl.spatial import skew as cross_matrix
 
 # Below this rotation angle [rad] the coefficients k, k1, k2, k3 are Taylor series.
 _SMALL_ANGLE = 1e-4
@@ -207,14 +208,6 @@ def not_a_knot_spline(t: FloatArray, y: FloatArray) -> PiecewiseCubic:
     return PiecewiseCubic(_hermite_coefficients(h, y, slopes[:-1], slopes[1:]), t)
 
 
-def _skew(vectors: FloatArray) -> FloatArray:
-    """(n, 3, 3) cross-product matrices [v]× of (n, 3) vectors."""
-    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
-    zero = np.zeros_like(x)
-    return np.stack([np.stack([zero, -z, y], axis=-1), np.stack([z, zero, -x], axis=-1),
-                     np.stack([-y, x, zero], axis=-1)], axis=-2)
-
-
 def _split_small(angle: FloatArray) -> tuple[NDArray[np.bool_], FloatArray]:
     """(mask of angles above the series threshold, angles with the small ones set to 1)."""
     large = angle > _SMALL_ANGLE
@@ -227,7 +220,7 @@ def rate_matrix(rotvec: FloatArray) -> FloatArray:
     large, a = _split_small(angle)
     k1 = np.where(large, (1.0 - np.cos(a)) / a ** 2, 0.5 - angle ** 2 / 24.0)
     k2 = np.where(large, (a - np.sin(a)) / a ** 3, 1.0 / 6.0 - angle ** 2 / 120.0)
-    skew = _skew(rotvec)
+    skew = cross_matrix(rotvec)
     return (np.eye(3) - k1[:, None, None] * skew
             + k2[:, None, None] * (skew @ skew))
 
@@ -238,7 +231,7 @@ def inverse_rate_matrix(rotvec: FloatArray) -> FloatArray:
     large, a = _split_small(angle)
     k = np.where(large, (1.0 - 0.5 * a / np.tan(0.5 * a)) / a ** 2,
                  1.0 / 12.0 + angle ** 2 / 720.0)
-    skew = _skew(rotvec)
+    skew = cross_matrix(rotvec)
     return np.eye(3) + 0.5 * skew + k[:, None, None] * (skew @ skew)
 
 

@@ -65,7 +65,7 @@ from cutctl.sim.plant import FrictionTorque, Plant, build_plant
 from cutctl.sim.realism import IDEAL, RealismProfile
 from cutctl.sim.sensor import draw_sensor_errors
 from cutctl.sim.tissue.base import BladeState, TissueModel
-from cutctl.spatial import FloatArray
+from cutctl.spatial import FloatArray, skew
 
 LOOP_PARTS = ("control", "tissue", "mj_step", "logging")
 STATE_LOGGED = (mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
@@ -400,8 +400,7 @@ def _compensation_matrix(model: mujoco.MjModel, mount: int, body: int) -> FloatA
     rotation = np.zeros(9)
     mujoco.mju_quat2Mat(rotation, model.site_quat[mount])
     c = rotation.reshape(3, 3).T @ (model.body_ipos[body] - model.site_pos[mount])
-    skew = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    return np.vstack([np.eye(3), skew])
+    return np.vstack([np.eye(3), skew(c)])
 
 
 def _progress_bar(total: int, enabled: bool):  # type: ignore[no-untyped-def]

@@ -55,14 +55,16 @@ def reference_step(panda: PandaModel, settings: IKSettings, q: np.ndarray,
                                       IKSettings(lm_damping=5.0, damping=1e-6),
                                       IKSettings(posture_cost=0.0, damping=1e-5)])
 @pytest.mark.parametrize("reach", [1e-4, 0.05])
+@pytest.mark.parametrize("kernel", [None, False])  # the default (the C step) and Python's
 def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
-                                      reach: float) -> None:
+                                      reach: float, kernel: bool | None) -> None:
     """Random configurations around home, targets and twists: 0.1 mm / 0.1 mrad reaches
     leave the bounds inactive (closed form), 5 cm / 50 mrad ones saturate the velocity box
-    (solver); the same Δq either way."""
+    (solver); the same Δq either way, from the compiled step and from the Python one."""
     rng = np.random.default_rng(7)
     dt = 1e-3
-    backend = PinocchioQPBackend(panda, settings)
+    backend = PinocchioQPBackend(panda, settings, kernel=kernel)
+    assert backend.kernel == ("python" if kernel is False else "c")
     fallbacks_before = backend.fallbacks
     for _ in range(20):
         # Well-conditioned and clear of the limits; the posture task then asks for a

@@ -111,3 +111,14 @@ def test_gimbal_lock_and_bad_matrices() -> None:
         matrix_to_quaternion(np.diag([1.0, 1.0, -1.0]))
     with pytest.raises(ValueError, match="3, 3"):
         matrix_to_quaternion(np.eye(4))
+
+
+def test_skew_is_the_cross_product_for_one_vector_and_a_stack() -> None:
+    from cutctl.spatial import skew
+
+    rng = np.random.default_rng(3)
+    v, u = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", skew(v), u), np.cross(v, u),
+                               rtol=0, atol=1e-15)
+    assert skew(v[0]).shape == (3, 3)
+    np.testing.assert_array_equal(skew(v[0]), skew(v)[0])
