@@ -21,6 +21,10 @@ def read_toml(path: Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError as exc:
         raise ConfigError(f"config {path}: no such file") from exc
+    except OSError as exc:
+        raise ConfigError(f"config {path}: cannot read ({exc.strerror})") from exc
+    except UnicodeDecodeError:
+        raise ConfigError(f"config {path}: not UTF-8 text (not a TOML file)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config {path}: {exc}") from exc
 

@@ -52,3 +52,17 @@ def test_console_script_exits_with_the_codes_and_complete_output(tmp_path) -> No
     assert report["status"] == "ok"
     with np.load(tmp_path / "run" / "log.npz", allow_pickle=False) as log:
         assert len(log["q"]) == len(log["t"]) > 1000
+
+
+@pytest.mark.parametrize("flag", ["--tissue-config", "--scene"])
+def test_a_binary_config_file_is_one_line_and_exit_2(flag: str, tmp_path,  # type: ignore[no-untyped-def]
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00 not text")
+    from cutctl.paths import TRAJECTORIES_DIR
+
+    assert main(["execute", str(TRAJECTORIES_DIR / "example.npz"), "--out", str(tmp_path / "run"),
+                 "--no-plots", flag, str(binary)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(binary) in err[0] and "UTF-8" in err[0]
+    assert not (tmp_path / "run").exists()

@@ -77,6 +77,8 @@ def load_tissue_config(path: Path | None = None) -> TissueConfig:
         raise ConfigError(f"tissue config {file}: no such file") from None
     except OSError as exc:
         raise ConfigError(f"tissue config {file}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"tissue config {file}: not UTF-8 text (not a TOML file)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"tissue config {file}: not valid TOML ({exc})") from None
     unknown = sorted(set(document) - set(_TABLES))
