@@ -63,50 +63,55 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
-    workers = []  # the figures' child, forked now: numpy and scipy are loaded (plot_worker)
-    if not args.no_plots:
+    workers = []  # the figures' child, forked now: numpy is loaded (plot_worker)
+    if not args.no_plots and args.robot is None:  # on a robot, no CPU spent beside the FCI
         from cutctl.execute.plot_worker import start_output_workers
 
         workers = start_output_workers()
-    if args.noise_seed < 0:
-        raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
-    if args.tissue_config is not None:  # refuse a bad file now (exit 2, naming the key)
-        from cutctl.sim.tissue.config import load_tissue_config
+    try:  # bad input or a refusal from here on: stop the figures' child first
+        if args.noise_seed < 0:
+            raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
+        if args.tissue_config is not None:  # refuse a bad file now (exit 2, naming the key)
+            from cutctl.sim.tissue.config import load_tissue_config
 
-        load_tissue_config(args.tissue_config)
-    from cutctl.execute.check import load_scene_file, margins_summary, planning_options
+            load_tissue_config(args.tissue_config)
+        from cutctl.execute.check import load_scene_file, margins_summary, planning_options
 
-    planning = planning_options(args)
+        planning = planning_options(args)
 
-    panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out}: exists and is not a directory")
-    from cutctl.files import require_writable_dir
+        panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
+        if args.out.exists() and not args.out.is_dir():
+            raise InputError(f"--out {args.out}: exists and is not a directory")
+        from cutctl.files import require_writable_dir
 
-    require_writable_dir(args.out, f"--out {args.out}")  # fail now, not after the simulation
-    if args.video:  # no OpenGL here: exit 2 now, not after the simulation
-        from cutctl.render.command import require_gl
+        require_writable_dir(args.out, f"--out {args.out}")  # fail now, not after the simulation
+        if args.video:  # no OpenGL here: exit 2 now, not after the simulation
+            from cutctl.render.command import require_gl
 
-        require_gl()
+            require_gl()
 
-    from cutctl.execute.outputs import write_outputs
-    from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
-    from cutctl.report.summary import summarise_execution
+        from cutctl.execute.outputs import write_outputs
+        from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
+        from cutctl.report.summary import summarise_execution
 
-    options = ExecuteOptions(**planning, tissue=args.tissue,
-                             progress=not args.quiet and sys.stderr.isatty(),
-                             realism=args.realism, noise_seed=args.noise_seed,
-                             tissue_config=(None if args.tissue_config is None
-                                            else str(args.tissue_config)),
-                             robot_model=args.robot_model)
-    executor = None
-    if args.robot is not None:  # a Franka over the FCI instead of the simulation
-        from cutctl.fci.cli import make_robot_executor
+        options = ExecuteOptions(**planning, tissue=args.tissue,
+                                 progress=not args.quiet and sys.stderr.isatty(),
+                                 realism=args.realism, noise_seed=args.noise_seed,
+                                 tissue_config=(None if args.tissue_config is None
+                                                else str(args.tissue_config)),
+                                 robot_model=args.robot_model)
+        executor = None
+        if args.robot is not None:  # a Franka over the FCI instead of the simulation
+            from cutctl.fci.cli import make_robot_executor
 
-        executor, panda = make_robot_executor(args, panda, options.gains.bandwidth_hz,
-                                              options.gains.damping_ratio)
-    result = execute_trajectory(trajectory, options, panda=panda, scene=scene,
-                                executor=executor)
+            executor, panda = make_robot_executor(args, panda, options.gains.bandwidth_hz,
+                                                  options.gains.damping_ratio)
+        result = execute_trajectory(trajectory, options, panda=panda, scene=scene,
+                                    executor=executor)
+    except BaseException:
+        for worker in workers:
+            worker.close()
+        raise
     result.report["trajectory"]["path"] = str(args.trajectory)
     plots_start = time.perf_counter()
     write_outputs(result, args.out, plots=not args.no_plots, workers=workers)

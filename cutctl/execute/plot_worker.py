@@ -94,10 +94,33 @@ def _answer(connection: Connection, figures: tuple[str, ...],
         connection.close()
 
 
+_FORKED: list[int] = []  # in the child: the processes it forked (one per further group)
+
+
+def _on_terminate(signum: int, frame: Any) -> None:
+    """SIGTERM (the parent's :meth:`OutputWorker.close` before it collected): stop the
+    processes this one forked and wait for them, then unwind, so that a figure being
+    written is abandoned through its atomic write (no temporary file left) and nothing
+    is written into the run's folder after ``close`` returns."""
+    for pid in _FORKED:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    for pid in _FORKED:
+        try:
+            os.waitpid(pid, 0)
+        except ChildProcessError:
+            pass
+    _FORKED.clear()
+    raise SystemExit(0)
+
+
 def _serve(connections: list[Connection], parent_ends: list[Connection],
            groups: tuple[tuple[str, ...], ...]) -> None:
     """The child: warm up, fork one process per further group, answer the first."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_terminate)
     for end in parent_ends:
         end.close()  # so that the parent's exit is an EOF here
     failure: tuple[BaseException, str] | None = None
@@ -111,6 +134,7 @@ def _serve(connections: list[Connection], parent_ends: list[Connection],
     for index in range(1, len(groups)):
         pid = os.fork()
         if pid == 0:  # a process of group `index`, matplotlib warm
+            _FORKED.clear()  # it forks none: SIGTERM just unwinds it
             for other, connection in enumerate(connections):
                 if other != index:
                     connection.close()
@@ -119,12 +143,18 @@ def _serve(connections: list[Connection], parent_ends: list[Connection],
             finally:
                 os._exit(0)
         forked.append(pid)
+        _FORKED.append(pid)
         connections[index].close()
     try:
         _answer(connections[0], groups[0], failure)
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # answered: nothing left to stop
         for pid in forked:
-            os.waitpid(pid, 0)
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:  # already waited for by _on_terminate
+                pass
+        _FORKED.clear()
 
 
 class OutputWorker:

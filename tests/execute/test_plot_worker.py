@@ -115,3 +115,24 @@ def test_write_outputs_with_a_worker_writes_what_it_writes_without(
     for ours, theirs in zip(without, with_worker, strict=True):
         if ours.suffix == ".png":
             np.testing.assert_array_equal(_pixels(ours), _pixels(theirs))
+
+
+def test_closing_before_collect_stops_every_process_and_leaves_nothing(tmp_path: Path) -> None:
+    """A run that fails or is interrupted after it asked for the figures (close without
+    collect): the child and the process it forked stop before close returns, and no figure
+    or temporary file is written into the folder afterwards."""
+    import os
+    import time
+
+    worker = OutputWorker([PLOT_FILES[:2], PLOT_FILES[2:]])  # the second group: a fork
+    worker.submit(_log(), tmp_path, None, stride=PLOT_STRIDE)
+    time.sleep(1.2)  # both warm (~0.6 s) and drawing by now
+    child = worker._process.pid
+    worker.close()
+    assert child is not None
+    with pytest.raises(ProcessLookupError):
+        os.kill(child, 0)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    time.sleep(3.0)  # a process left running would have written by now (~1 s a group)
+    assert sorted(p.name for p in tmp_path.iterdir()) == left
+    assert not [name for name in left if "tmp" in name]

@@ -66,3 +66,16 @@ def test_a_binary_config_file_is_one_line_and_exit_2(flag: str, tmp_path,  # typ
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(binary) in err[0] and "UTF-8" in err[0]
     assert not (tmp_path / "run").exists()
+
+
+def test_bad_input_after_the_figure_worker_forked_leaves_no_process(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """--noise-seed is checked after the figures' child is forked (plots on): exit 2, and
+    the child is stopped before main returns (in-process callers get no stray process)."""
+    import multiprocessing
+
+    from cutctl.paths import TRAJECTORIES_DIR
+
+    assert main(["execute", str(TRAJECTORIES_DIR / "example.npz"), "--out",
+                 str(tmp_path / "run"), "--noise-seed", "-1"]) == 2
+    assert multiprocessing.active_children() == []
+    assert not (tmp_path / "run").exists()
