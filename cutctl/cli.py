@@ -112,8 +112,10 @@ def console_main() -> None:
     Once the command has returned, its files are written and closed (atomically) and
     nothing else is left to do, yet the interpreter's own finalisation (tearing down
     every module, collecting MuJoCo's, Pinocchio's and numpy's objects) takes ~0.15 s
-    more. So: flush stdout and stderr, join any non-daemon thread, run the exit
-    handlers (``atexit``: logging, Ray, ...), then end the process with the exit code.
+    more. So: do what finalisation does first (``threading._shutdown``: the threading
+    exit hooks, e.g. concurrent.futures', and the join of non-daemon threads), run the
+    exit handlers (``atexit``: logging, multiprocessing, Ray, ...), flush stdout and
+    stderr, then end the process with the exit code. Ctrl-C meanwhile exits 130.
     """
     import atexit
     import os
@@ -121,12 +123,18 @@ def console_main() -> None:
 
     code = main()
     try:
-        for thread in threading.enumerate():
-            if thread is not threading.main_thread() and not thread.daemon:
-                thread.join()
+        shutdown = getattr(threading, "_shutdown", None)
+        if shutdown is not None:
+            shutdown()
+        else:  # not CPython: join the non-daemon threads ourselves
+            for thread in threading.enumerate():
+                if thread is not threading.main_thread() and not thread.daemon:
+                    thread.join()
         atexit._run_exitfuncs()
         sys.stdout.flush()
         sys.stderr.flush()
+    except KeyboardInterrupt:
+        sys.exit(130)
     except BaseException:  # a normal exit reports it: fall back to one
         sys.exit(code)
     os._exit(code)
