@@ -720,6 +720,12 @@ def calibrate_command(args: argparse.Namespace) -> int:
         tolerance=args.tolerance)
     work = args.work if args.work is not None else args.output.with_name(
         args.output.name + ".calibration")
+    from cutctl.files import require_writable_dir
+
+    # Both places are written: find out now, not after every sweep (exit 2, one line).
+    require_writable_dir(args.output.parent if str(args.output.parent) else Path("."),
+                         f"-o {args.output}")
+    require_writable_dir(work, f"--work {work}")
     report = run_calibration(settings, args.tissue_config, args.output, work,
                              log=lambda line: print(line, flush=True))
     fitted, figures = report["fitted"], report["validation"]

@@ -223,3 +223,16 @@ def test_rescaled_confidence_is_the_feature_models_confidence() -> None:
     shift = 0.3 * values["Consistency"] / ref.std["Consistency"]
     np.testing.assert_allclose(scaled["Confidence"] - values["Confidence"], shift,
                                rtol=1e-9, atol=1e-12)
+
+
+def test_unwritable_output_places_are_refused_before_any_sweep(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from cutctl.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    for argv in (["-o", str(blocker / "tissue.toml")],
+                 ["-o", str(tmp_path / "tissue.toml"), "--work", str(blocker / "work")]):
+        assert main(["calibrate", *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "cannot write there" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
