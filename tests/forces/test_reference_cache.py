@@ -104,4 +104,5 @@ def test_off_and_unwritable_caches_are_skipped(tmp_path: Path,
     blocker.write_text("not a folder")
     monkeypatch.setenv("CUTCTL_CACHE_DIR", str(blocker / "cache"))
     reference_cache.store("K", _model_features(human), human.fits)  # OSError swallowed
-    assert reference_cache.load("K", MODEL_FEATURES, 18) is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # nothing else made
+    assert blocker.read_text() == "not a folder"
