@@ -43,10 +43,11 @@ def test_entries_round_trip_bit_for_bit(cache: Path) -> None:
 
 def test_the_reference_is_read_from_the_cache_not_refitted(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    human = reference.human_reference()  # fitted (or read) once: the entry is stored
+    settings = default_settings()
+    reference._reference.cache_clear()
+    human = reference.reference_for(settings)  # fitted, or read, here: the entry is stored
     folder = reference_cache.cache_dir()
     assert folder is not None and len(list(folder.glob("human-reference-*.json"))) >= 1
-    settings = default_settings()
     monkeypatch.setattr(reference, "fit_profiles", _never)
     try:
         reference._reference.cache_clear()
