@@ -1,7 +1,7 @@
 """The execution's figures drawn by forked processes, warm by the time the log exists.
 
 ``cutctl execute`` calls :func:`start_output_workers` as soon as it has read the
-trajectory (numpy and scipy are loaded then; this module itself imports the standard
+trajectory (numpy is loaded then; this module itself imports the standard
 library only). The child imports matplotlib and PIL and loads the fonts, text layout,
 mathtext parser and PNG encoder (:func:`cutctl.report.plots.warm_up`) while the parent
 imports the rest of the chain, plans, runs the IK and simulates. Once warm it forks

@@ -388,8 +388,9 @@ def run_batches(batches: Sequence[Batch], settings: CalibrationSettings, work: P
     pending: list[tuple[str, Task, TrialSettings]] = []
     try:
         for batch in batches:
+            config = str(Path(batch.tissue_config).resolve())  # as cutctl sweep records it
             trial = TrialSettings(realism=settings.realism, execute_options={
-                **dict(settings.execute_options), "tissue_config": str(batch.tissue_config)})
+                **dict(settings.execute_options), "tissue_config": config})
             header = sweep_header(batch.rhos, batch.seeds, trial, run_trial)
             path = work / f"{batch.name}.jsonl"
             journal = Journal.open(path, header, resume=True)
