@@ -148,7 +148,8 @@ def _serve(connections: list[Connection], parent_ends: list[Connection],
     try:
         _answer(connections[0], groups[0], failure)
     finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # answered: nothing left to stop
+        # Answered; its forks may still be drawing: a SIGTERM now still stops them
+        # (the handler stays until they are waited for).
         for pid in forked:
             try:
                 os.waitpid(pid, 0)

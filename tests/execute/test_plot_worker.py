@@ -117,14 +117,18 @@ def test_write_outputs_with_a_worker_writes_what_it_writes_without(
             np.testing.assert_array_equal(_pixels(ours), _pixels(theirs))
 
 
-def test_closing_before_collect_stops_every_process_and_leaves_nothing(tmp_path: Path) -> None:
+@pytest.mark.parametrize("groups", [(PLOT_FILES[:2], PLOT_FILES[2:]),
+                                    ((), PLOT_FILES)])
+def test_closing_before_collect_stops_every_process_and_leaves_nothing(
+        tmp_path: Path, groups: tuple[tuple[str, ...], ...]) -> None:
     """A run that fails or is interrupted after it asked for the figures (close without
     collect): the child and the process it forked stop before close returns, and no figure
-    or temporary file is written into the folder afterwards."""
+    or temporary file is written into the folder afterwards; also when the child has
+    drawn its own group and only waits for its fork (the second case: none vs all five)."""
     import os
     import time
 
-    worker = OutputWorker([PLOT_FILES[:2], PLOT_FILES[2:]])  # the second group: a fork
+    worker = OutputWorker(list(groups))  # the second group: a fork of the child
     worker.submit(_log(), tmp_path, None, stride=PLOT_STRIDE)
     time.sleep(1.2)  # both warm (~0.6 s) and drawing by now
     child = worker._process.pid
