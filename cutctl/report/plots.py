@@ -1,29 +1,32 @@
-"""PNG plots of an execution log (matplotlib, Agg backend).
+"""PNG plots of an execution log, drawn by :mod:`cutctl.report.raster` (numpy + Pillow).
 
-Plots are drawn from every ``stride``-th sample (default: 20 ms) so that a 20 s
-run renders in well under a second per figure; error maxima are computed on
-the full-rate data elsewhere (report.json). A refused run's log (the IK part only)
-gives the same figures without the simulated curves, with the refusal marked: a red
-line at its time and, shaded, the approach to its cause from the divergence onset.
+Plots are drawn from every ``stride``-th sample (default: 20 ms); error maxima are
+computed on the full-rate data elsewhere (report.json). A refused run's log (the IK part
+only) gives the same figures without the simulated curves, with the refusal marked: a
+red line at its time and, shaded, the approach to its cause from the divergence onset.
 ``margins.png`` shows the reach margins along q_ref (:mod:`cutctl.robot.reach`).
+
+The five figures cost ~0.15 s of CPU together on the example (14.7 s of motion) and
+need no matplotlib, which took ~0.9 s to import and warm and ~1.4–2.2 s to draw them
+(``tools/bench_execute.py``); they are drawn in the ``cutctl execute`` process itself.
 """
 
 from __future__ import annotations
 
-import io
 from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cutctl.files import save_figure_atomic
 from cutctl.report.errors import pose_errors
+from cutctl.report.raster import TAB10, Axes, Figure
 from cutctl.robot.limits import PANDA_JOINT_LIMITS
 from cutctl.spatial import quaternion_to_euler
 
 PLOT_FILES = ("blade_pose.png", "tracking_error.png", "joints.png", "force.png", "margins.png")
 PLOT_STRIDE = 20  # the figures draw every 20th sample (20 ms at 1 kHz)
+PLOT_DPI = 90.0  # [px/in]
 # The log arrays the figures read (each (N, ...) along the log's t).
 PLOT_LOG_KEYS = ("t", "in_tissue", "pose_cmd", "pose_ik", "pose_sim", "q_ref", "qd_ref",
                  "q", "qd", "force", "torque", "sigma_min", "reach_margin",
@@ -37,88 +40,29 @@ FIGURE_LAYOUTS: dict[str, tuple[int, int, tuple[float, float]]] = {
 }
 
 
-class _Figures:
-    """The part of pyplot the plots use, on bare ``matplotlib.figure.Figure`` objects:
-    no pyplot import, no figure manager, no GUI backend; ``savefig`` renders with Agg.
-
-    Args:
-        ahead: Files of :data:`FIGURE_LAYOUTS` whose empty figure (the axes laid out,
-            nothing drawn) is made now, for :meth:`layout` to hand out later.
-    """
-
-    def __init__(self, ahead: Collection[str] = ()) -> None:
-        import matplotlib
-        from matplotlib.figure import Figure
-
-        self.rcParams = matplotlib.rcParams
-        self._figure = Figure
-        self._ahead = {name: self.subplots(*FIGURE_LAYOUTS[name][:2],
-                                           figsize=FIGURE_LAYOUTS[name][2], sharex=True)
-                       for name in ahead}
-
-    def subplots(self, nrows: int, ncols: int, figsize: tuple[float, float],
-                 sharex: bool = False) -> tuple[Any, Any]:
-        fig = self._figure(figsize=figsize)
-        return fig, fig.subplots(nrows, ncols, sharex=sharex)
-
-    def layout(self, name: str) -> tuple[Any, Any]:
-        """(figure, axes) of ``name`` laid out per :data:`FIGURE_LAYOUTS`: the one made
-        ahead if any (once), else a new one."""
-        if name in self._ahead:
-            return self._ahead.pop(name)
-        rows, columns, size = FIGURE_LAYOUTS[name]
-        return self.subplots(rows, columns, figsize=size, sharex=True)
-
-    def close(self, fig: Any) -> None:
-        """Nothing to release: the figure is not registered anywhere."""
+def _layout(name: str) -> tuple[Figure, Any]:
+    """(figure, axes) of ``name`` laid out per :data:`FIGURE_LAYOUTS`."""
+    rows, columns, size = FIGURE_LAYOUTS[name]
+    figure = Figure(rows, columns, size, dpi=PLOT_DPI, sharex=True)
+    return figure, figure.axes
 
 
-def _pyplot() -> _Figures:
-    return _Figures()
-
-
-def figures_ahead(figures: Collection[str]) -> _Figures:
-    """The empty figures of ``figures`` made now (matplotlib imported), to pass to
-    :func:`plot_execution` as ``ahead`` later: the same figures, with the cost of laying
-    out their axes (~15 % of drawing them) paid before the log exists."""
-    return _Figures(ahead=figures)
-
-
-def warm_up() -> None:
-    """Import matplotlib's Agg path and load what the first figure would: the fonts, the
-    text layout, the mathtext parser (the log axes' 10^k labels) and PIL's PNG encoder.
-    Draws one small figure into memory and writes nothing. For
-    :mod:`cutctl.execute.plot_worker`, which calls it while the execution runs, so the
-    figures themselves start warm."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(2, 2))
-    axes[0].plot([0.0, 1.0], [0.0, 1.0], lw=1, label="warm-up")
-    axes[0].set_title("warm-up")
-    axes[0].legend(fontsize=8)
-    axes[1].semilogy([0.0, 1.0], [1e-3, 1.0], lw=1)
-    axes[1].set_ylabel("warm-up [mm]")
-    FigureCanvasAgg(fig).print_png(io.BytesIO(), pil_kwargs={"compress_level": 1})
-
-
-def _shade_tissue(ax, t: np.ndarray, in_tissue: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+def _shade_tissue(ax: Axes, t: np.ndarray, in_tissue: np.ndarray) -> None:
     if in_tissue.size == 0 or not in_tissue.any():
         return
     edges = np.flatnonzero(np.diff(np.r_[0, in_tissue.astype(int), 0]))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
-        ax.axvspan(t[start], t[min(stop, len(t)) - 1], color="tab:red", alpha=0.08, lw=0)
+        ax.axvspan(t[start], t[min(stop, len(t)) - 1], color="tab:red", alpha=0.08)
 
 
-def _mark_refusal(ax, refusal: Mapping[str, Any] | None,  # type: ignore[no-untyped-def]
-                  label: bool = False) -> None:
+def _mark_refusal(ax: Axes, refusal: Mapping[str, Any] | None, label: bool = False) -> None:
     """Red line at the refusal, its cause's approach shaded from the divergence onset."""
     if not refusal:
         return
     time_s = float(refusal["time_s"])
     onset = refusal.get("onset_s")
     if onset is not None and float(onset) < time_s:
-        ax.axvspan(float(onset), time_s, color="tab:orange", alpha=0.15, lw=0,
+        ax.axvspan(float(onset), time_s, color="tab:orange", alpha=0.15,
                    label="IK diverging (consequences)" if label else None)
     ax.axvline(time_s, color="tab:red", lw=1.2, ls="-",
                label=f"refused: {refusal.get('label', 'refused')}" if label else None)
@@ -126,8 +70,7 @@ def _mark_refusal(ax, refusal: Mapping[str, Any] | None,  # type: ignore[no-unty
 
 def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = PLOT_STRIDE,
                    refusal: Mapping[str, Any] | None = None,
-                   figures: Collection[str] = PLOT_FILES,
-                   ahead: _Figures | None = None) -> list[Path]:
+                   figures: Collection[str] = PLOT_FILES, ahead: None = None) -> list[Path]:
     """Write the execution figures into ``out_dir``; returns their paths.
 
     Args:
@@ -137,9 +80,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
         refusal: ``{"time_s", "onset_s", "label"}`` of a refusal to mark, or None.
         figures: The files (of :data:`PLOT_FILES`) to draw; each is drawn the same
             whichever others are drawn with it.
-        ahead: Figures made ahead by :func:`figures_ahead` (used once each).
     """
-    plt = ahead or _pyplot()
     s = slice(None, None, stride)
     t = log["t"][s]
     in_tissue = log["in_tissue"][s] if "in_tissue" in log else np.zeros(len(t), bool)
@@ -150,7 +91,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
 
     # 1. Blade position and orientation.
     if "blade_pose.png" in figures:
-        fig, axes = plt.layout("blade_pose.png")
+        fig, axes = _layout("blade_pose.png")
         for key, label, style in sources:
             pose = log[key][s]
             roll, pitch, yaw = quaternion_to_euler(pose[:, 3:])
@@ -169,19 +110,17 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
         axes[-1, 0].set_xlabel("t [s]")
         axes[-1, 1].set_xlabel("t [s]")
         fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.07, wspace=0.25, hspace=0.12)
-        written.append(_save(plt, fig, out_dir / "blade_pose.png"))
+        written.append(fig.save(out_dir / "blade_pose.png"))
 
     # 2. Tracking errors.
     if "tracking_error.png" in figures:
-        fig, axes = plt.layout("tracking_error.png")
+        fig, axes = _layout("tracking_error.png")
         for key, label in (("pose_ik", "IK vs commanded"), ("pose_sim", "simulated vs commanded")):
             if key not in log:
                 continue
             errors = pose_errors(log["pose_cmd"][s], log[key][s])
             axes[0].semilogy(t, np.maximum(errors.position * 1e3, 1e-9), label=label, lw=1)
             axes[1].semilogy(t, np.maximum(np.degrees(errors.orientation), 1e-9), label=label, lw=1)
-        for ax in axes:  # no minor ticks on the log axes (dozens of tick artists each)
-            ax.yaxis.set_minor_locator(_null_locator())
         axes[0].axhline(0.1, color="k", ls=":", lw=0.8, label="0.1 mm (Panda repeatability)")
         for i, ax in enumerate(axes):
             _mark_refusal(ax, refusal, label=i == 0)
@@ -193,15 +132,14 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
             _shade_tissue(ax, t, in_tissue)
         axes[0].set_title("blade tracking error (shaded: blade in tissue)")
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
-        written.append(_save(plt, fig, out_dir / "tracking_error.png"))
+        written.append(fig.save(out_dir / "tracking_error.png"))
 
     # 3. Joints against their limits, as fractions of the limits (1 = at the limit).
     if "joints.png" in figures:
         limits = PANDA_JOINT_LIMITS
-        fig, axes = plt.layout("joints.png")
-        colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        fig, axes = _layout("joints.png")
         for j in range(7):
-            colour = colours[j % len(colours)]
+            colour = TAB10[j % len(TAB10)]
             if "q_ref" in log:
                 axes[0].plot(t, (log["q_ref"][s, j] - limits.q_center[j]) / limits.q_half_range[j],
                              color=colour, lw=1, label=f"joint {j + 1}")
@@ -221,7 +159,8 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
             handles, labels = axes[1].get_legend_handles_labels()
             marks = [(h, lbl) for h, lbl in zip(handles, labels, strict=True)
                      if not lbl.startswith("joint")]
-            axes[1].legend(*zip(*marks, strict=True), fontsize=7, loc="lower left")
+            axes[1].legend([h for h, _ in marks], [lbl for _, lbl in marks], fontsize=7,
+                           loc="lower left")
         axes[0].set_ylabel("(q - q_mid) / half range")
         axes[1].set_ylabel("qd / qd_max")
         axes[1].set_xlabel("t [s]")
@@ -230,15 +169,15 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
                           + ("solid q_ref, dotted simulated" if "q" in log
                              else "q_ref (nothing simulated)"))
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
-        written.append(_save(plt, fig, out_dir / "joints.png"))
+        written.append(fig.save(out_dir / "joints.png"))
 
     # 4. Sensor force and torque.
     if "force" in log and "force.png" in figures:
-        fig, axes = plt.layout("force.png")
+        fig, axes = _layout("force.png")
         for i, axis in enumerate("xyz"):
             axes[0].plot(t, log["force"][s, i], lw=1, label=f"F{axis}")
             axes[1].plot(t, log["torque"][s, i], lw=1, label=f"T{axis}")
-        axes[0].plot(t, -log["force"][s, 0], "k", lw=0.8, alpha=0.6,
+        axes[0].plot(t, -log["force"][s, 0], color="k", lw=0.8, alpha=0.6,
                      label="cutting resistance (-Fx)")
         axes[0].set_ylabel("force [N] (blade frame)")
         axes[1].set_ylabel("torque [N m] (blade axes)")
@@ -248,25 +187,23 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
             ax.legend(fontsize=8, ncol=4)
         axes[0].set_title("force/torque sensor at the scalpel mount (tool load compensated)")
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
-        written.append(_save(plt, fig, out_dir / "force.png"))
+        written.append(fig.save(out_dir / "force.png"))
 
     # 5. Reach margins along q_ref.
     if "sigma_min" in log and "margins.png" in figures:
-        written.append(_plot_margins(plt, log, s, t, in_tissue, refusal,
-                                     out_dir / "margins.png"))
+        written.append(_plot_margins(log, s, t, in_tissue, refusal, out_dir / "margins.png"))
     return written
 
 
-def _plot_margins(plt, log: Mapping[str, np.ndarray], s: slice,  # type: ignore[no-untyped-def]
-                  t: np.ndarray, in_tissue: np.ndarray, refusal: Mapping[str, Any] | None,
-                  path: Path) -> Path:
+def _plot_margins(log: Mapping[str, np.ndarray], s: slice, t: np.ndarray,
+                  in_tissue: np.ndarray, refusal: Mapping[str, Any] | None, path: Path) -> Path:
     from cutctl.robot.reach import (
         FULL_EXTENSION_MARGIN_M,
         JOINT_LIMIT_WITHIN_RAD,
         SINGULAR_SIGMA_M,
     )
 
-    fig, axes = plt.layout("margins.png")
+    fig, axes = _layout("margins.png")
     for ax, key, scale, threshold, label in (
             (axes[0], "sigma_min", 1.0, SINGULAR_SIGMA_M,
              "manipulability\nsigma_min(J) [m/rad]"),
@@ -284,17 +221,16 @@ def _plot_margins(plt, log: Mapping[str, np.ndarray], s: slice,  # type: ignore[
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title("reach margins along q_ref (rotation rows of J scaled by 0.1 m)")
     fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
-    return _save(plt, fig, path)
+    return fig.save(path)
 
 
-def _null_locator() -> Any:
-    from matplotlib.ticker import NullLocator
+def warm_up() -> None:  # TRANSITIONAL: the figure worker's hook, removed with the worker
+    """Load Pillow and the figures' fonts."""
+    from cutctl.report.raster import font
 
-    return NullLocator()
+    font(10)
 
 
-def _save(plt, fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
-    # zlib level 1: a few % larger files, several times faster than the default 6.
-    save_figure_atomic(fig, path, dpi=90, pil_kwargs={"compress_level": 1})
-    plt.close(fig)
-    return path
+def figures_ahead(figures: Collection[str]) -> None:  # TRANSITIONAL (as warm_up)
+    """Nothing to lay out ahead any more."""
+    return None
