@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from cutctl.report.errors import pose_errors
-from cutctl.report.raster import TAB10, Axes, Figure
+from cutctl.report.raster import TAB10, Axes, Figure, PngWriter
 from cutctl.robot.limits import PANDA_JOINT_LIMITS
 from cutctl.spatial import quaternion_to_euler
 
@@ -81,6 +81,13 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
         figures: The files (of :data:`PLOT_FILES`) to draw; each is drawn the same
             whichever others are drawn with it.
     """
+    with PngWriter() as writer:  # each figure encoded on a thread while the next is drawn
+        return _draw_figures(log, out_dir, stride, refusal, figures, writer)
+
+
+def _draw_figures(log: Mapping[str, np.ndarray], out_dir: Path, stride: int,
+                  refusal: Mapping[str, Any] | None, figures: Collection[str],
+                  writer: PngWriter) -> list[Path]:
     s = slice(None, None, stride)
     t = log["t"][s]
     in_tissue = log["in_tissue"][s] if "in_tissue" in log else np.zeros(len(t), bool)
@@ -110,7 +117,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
         axes[-1, 0].set_xlabel("t [s]")
         axes[-1, 1].set_xlabel("t [s]")
         fig.subplots_adjust(left=0.08, right=0.98, top=0.95, bottom=0.07, wspace=0.25, hspace=0.12)
-        written.append(fig.save(out_dir / "blade_pose.png"))
+        written.append(writer.submit(fig, out_dir / "blade_pose.png"))
 
     # 2. Tracking errors.
     if "tracking_error.png" in figures:
@@ -132,7 +139,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
             _shade_tissue(ax, t, in_tissue)
         axes[0].set_title("blade tracking error (shaded: blade in tissue)")
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
-        written.append(fig.save(out_dir / "tracking_error.png"))
+        written.append(writer.submit(fig, out_dir / "tracking_error.png"))
 
     # 3. Joints against their limits, as fractions of the limits (1 = at the limit).
     if "joints.png" in figures:
@@ -169,7 +176,7 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
                           + ("solid q_ref, dotted simulated" if "q" in log
                              else "q_ref (nothing simulated)"))
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
-        written.append(fig.save(out_dir / "joints.png"))
+        written.append(writer.submit(fig, out_dir / "joints.png"))
 
     # 4. Sensor force and torque.
     if "force" in log and "force.png" in figures:
@@ -187,16 +194,18 @@ def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = P
             ax.legend(fontsize=8, ncol=4)
         axes[0].set_title("force/torque sensor at the scalpel mount (tool load compensated)")
         fig.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
-        written.append(fig.save(out_dir / "force.png"))
+        written.append(writer.submit(fig, out_dir / "force.png"))
 
     # 5. Reach margins along q_ref.
     if "sigma_min" in log and "margins.png" in figures:
-        written.append(_plot_margins(log, s, t, in_tissue, refusal, out_dir / "margins.png"))
+        written.append(_plot_margins(log, s, t, in_tissue, refusal, out_dir / "margins.png",
+                                     writer))
     return written
 
 
 def _plot_margins(log: Mapping[str, np.ndarray], s: slice, t: np.ndarray,
-                  in_tissue: np.ndarray, refusal: Mapping[str, Any] | None, path: Path) -> Path:
+                  in_tissue: np.ndarray, refusal: Mapping[str, Any] | None, path: Path,
+                  writer: PngWriter) -> Path:
     from cutctl.robot.reach import (
         FULL_EXTENSION_MARGIN_M,
         JOINT_LIMIT_WITHIN_RAD,
@@ -221,7 +230,7 @@ def _plot_margins(log: Mapping[str, np.ndarray], s: slice, t: np.ndarray,
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title("reach margins along q_ref (rotation rows of J scaled by 0.1 m)")
     fig.subplots_adjust(left=0.11, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
-    return fig.save(path)
+    return writer.submit(fig, path)
 
 
 def warm_up() -> None:  # TRANSITIONAL: the figure worker's hook, removed with the worker

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -508,10 +509,52 @@ class Figure:
 
     def save(self, path: str | Path) -> Path:
         """Write the PNG atomically (temporary name, then rename); returns ``path``."""
-        image = self.render()
-        with atomic_path(path) as tmp:
-            image.save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+        write_png(self.render(), Path(path))
         return Path(path)
+
+
+def write_png(image: Any, path: Path) -> None:
+    """Encode ``image`` as a PNG at ``path`` atomically (temporary name, then rename)."""
+    with atomic_path(path) as tmp:
+        image.save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+
+
+class PngWriter:
+    """Figures rendered in the calling thread, encoded and written on threads.
+
+    Pillow releases the GIL while it encodes (~0.02 s a figure here, a quarter of its
+    cost), so the next figure is drawn while the last is compressed. Leaving the
+    ``with`` block waits for every write and raises the first one's error; each file
+    is written atomically, and nothing is still being written once the block is left.
+    """
+
+    def __init__(self) -> None:
+        self._threads: list[threading.Thread] = []
+        self._errors: list[BaseException] = []
+
+    def submit(self, figure: Figure, path: str | Path) -> Path:
+        """Render ``figure`` now and write it to ``path`` on a thread; returns ``path``."""
+        image = figure.render()
+
+        def write() -> None:
+            try:
+                write_png(image, Path(path))
+            except BaseException as exc:  # raised again by __exit__
+                self._errors.append(exc)
+
+        thread = threading.Thread(target=write, name="cutctl-png", daemon=True)
+        thread.start()
+        self._threads.append(thread)
+        return Path(path)
+
+    def __enter__(self) -> PngWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for thread in self._threads:
+            thread.join()
+        if self._errors and exc[0] is None:
+            raise self._errors[0]
 
 
 class _Mapping:
@@ -543,12 +586,13 @@ def _runs(finite: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def dash_runs(points: NDArray[np.float64], pattern: Sequence[float]) -> list[NDArray[np.float64]]:
+def dash_runs(points: NDArray[np.float64], pattern: Sequence[float]) -> list[list[float]]:
     """The visible pieces of polyline ``points`` (k, 2) [px] under an on/off ``pattern``
     [px] (on, off, on, off, ...), the pattern running along the arc length s from 0.
 
     A piece on [s_a, s_b] is the point at s_a, the vertices strictly inside, and the
-    point at s_b (linear interpolation along the segments): exact boundaries.
+    point at s_b (linear interpolation along the segments): exact boundaries. Each piece
+    is a flat [x0, y0, x1, y1, ...] list, as Pillow draws it.
     """
     if len(points) < 2:
         return []
@@ -563,29 +607,36 @@ def dash_runs(points: NDArray[np.float64], pattern: Sequence[float]) -> list[NDA
     stops = np.minimum((periods + offsets[1::2][None, :]).ravel(), total)
     keep = starts < total
     starts, stops = starts[keep], stops[keep]
-    xs = np.interp(np.r_[starts, stops], arc, points[:, 0])
-    ys = np.interp(np.r_[starts, stops], arc, points[:, 1])
-    ends = np.column_stack([xs, ys])
-    first = np.searchsorted(arc, starts, side="right")
-    last = np.searchsorted(arc, stops, side="left")
     count = len(starts)
-    return [np.vstack([ends[i], points[first[i]:last[i]], ends[count + i]])
-            for i in range(count)]
+    at = np.r_[starts, stops]
+    ends = np.column_stack([np.interp(at, arc, points[:, 0]),
+                            np.interp(at, arc, points[:, 1])]).tolist()
+    first = (2 * np.searchsorted(arc, starts, side="right")).tolist()
+    last = (2 * np.searchsorted(arc, stops, side="left")).tolist()
+    flat = points.ravel().tolist()
+    return [[*ends[i], *flat[first[i]:last[i]], *ends[count + i]] for i in range(count)]
 
 
 def _draw_polyline(draw: Any, points: NDArray[np.float64], colour: tuple[int, ...], width: int,
                    style: str, figure: Figure, width_pt: float) -> None:
     points = np.clip(points, -_COORDINATE_BOUND, _COORDINATE_BOUND)
     finite = np.all(np.isfinite(points), axis=1)
+    # Pillow's ImageDraw.line resolves the colour on every call; the dashes of one line
+    # (hundreds) share it, so they go to its drawing core directly where it has one.
+    ink = draw._getink(colour)[0] if hasattr(draw, "_getink") else None
+    core = getattr(getattr(draw, "draw", None), "draw_lines", None)
     for start, stop in _runs(finite):
         piece = points[start:stop]
         if style == "-":
-            pieces = [piece] if len(piece) >= 2 else []
+            pieces = [piece.ravel().tolist()] if len(piece) >= 2 else []
         else:
             pattern = [figure.points(p * width_pt) for p in DASHES_PT[style]]
             pieces = dash_runs(piece, pattern)
         for run in pieces:
-            draw.line(run.ravel().tolist(), fill=colour, width=width)
+            if core is not None and ink is not None:
+                core(run, ink, width)
+            else:
+                draw.line(run, fill=colour, width=width)
 
 
 def _rgba(colour: Colour, alpha: float) -> tuple[int, int, int, int]:

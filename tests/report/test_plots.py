@@ -25,7 +25,8 @@ def synthetic_log(n: int = 900) -> dict[str, np.ndarray]:
     t = np.arange(n) * 1e-3
     phase = 2 * np.pi * t / t[-1]
     position = np.stack([0.02 * np.sin(phase), 0.01 * np.cos(phase), 0.001 * t], axis=1)
-    quaternion = euler_to_quaternion(0.1 * np.sin(phase), 0.05 * t, 0.3 * np.cos(phase))
+    quaternion = euler_to_quaternion(0.1 * np.sin(phase), (0.05 * t).astype(np.float64),
+                                     0.3 * np.cos(phase))
     pose_cmd = np.concatenate([position, quaternion], axis=1)
     offsets = np.array([1e-5, -2e-5, 3e-5, 0.0, 0.0, 0.0, 0.0])
     q_ref = 0.5 * np.sin(np.outer(phase, np.arange(1, 8) * 0.3))

@@ -17,6 +17,7 @@ from cutctl.report.raster import (
     Axes,
     Figure,
     LegendLayout,
+    PngWriter,
     dash_runs,
     format_ticks,
     legend_layout,
@@ -169,7 +170,7 @@ def test_dashes_follow_the_pattern() -> None:
     """Along a straight line the visible pieces start every period and are `on` long."""
     length, on, off = 300.0, 7.0, 3.0
     points = np.array([[0.0, 5.0], [length / 2, 5.0], [length, 5.0]])
-    pieces = dash_runs(points, (on, off))
+    pieces = [np.reshape(piece, (-1, 2)) for piece in dash_runs(points, (on, off))]
     starts = np.array([p[0, 0] for p in pieces])
     extents = np.array([p[-1, 0] - p[0, 0] for p in pieces])
     np.testing.assert_allclose(starts, np.arange(len(pieces)) * (on + off), atol=0.26)
@@ -275,3 +276,33 @@ def test_failed_save_leaves_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     with pytest.raises(OSError, match="disk full"):
         figure.save(tmp_path / "f.png")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_png_writer_writes_what_save_writes_and_raises_after_waiting(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Files written on threads are those ``save`` writes; an encoder failure is raised
+    when the block is left, after every write has ended, with no temporary left."""
+    figures = []
+    for k in range(3):
+        figure = Figure(1, 1, (2.0, 2.0), dpi=50)
+        figure.axes.plot([0.0, 1.0], [0.0, float(k + 1)])
+        figures.append(figure)
+    with PngWriter() as writer:
+        paths = [writer.submit(f, tmp_path / f"threaded{k}.png") for k, f in enumerate(figures)]
+    for k, (figure, path) in enumerate(zip(figures, paths, strict=True)):
+        np.testing.assert_array_equal(_image(path), _image(figure.save(tmp_path / f"{k}.png")))
+
+    original = Image.Image.save
+
+    def failing_second(image: Image.Image, fp: object, *args: object, **kwargs: object) -> None:
+        if "broken1" in str(fp):
+            raise OSError("disk full")
+        original(image, fp, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Image.Image, "save", failing_second)
+    out = tmp_path / "failing"
+    out.mkdir()
+    with pytest.raises(OSError, match="disk full"), PngWriter() as writer:
+        for k, figure in enumerate(figures):
+            writer.submit(figure, out / f"broken{k}.png")
+    assert sorted(p.name for p in out.iterdir()) == ["broken0.png", "broken2.png"]
