@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cutctl.errors import RenderError
 from cutctl.files import save_json_atomic, save_npz_atomic
 from cutctl.report.plots import PLOT_FILES
 
 if TYPE_CHECKING:
+    from cutctl.execute.keyframe_worker import KeyframeWorker
     from cutctl.execute.pipeline import ExecutionResult
-    from cutctl.execute.plot_worker import OutputWorker
 
 LOG_KEYS = ("t", "q", "qd", "q_ref", "qd_ref", "tau", "pose_cmd", "pose_ik", "pose_sim",
             "force", "torque", "in_tissue", "phase")
@@ -39,32 +39,43 @@ def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
             "label": diagnosis.get("cause", "refused").replace("_", " ")}
 
 
-def _draw_rest(result: ExecutionResult, out_dir: Path,
-               workers: Sequence[OutputWorker]) -> list[Path]:
-    """The figures no worker draws, and the keyframe strip, drawn here."""
-    written: list[Path] = []
-    by_workers = {name for worker in workers for name in worker.figures}
-    figures = [name for name in PLOT_FILES if name not in by_workers]
-    if figures:
-        from cutctl.report.plots import plot_execution
+def _keyframes(result: ExecutionResult, out_dir: Path,
+               keyframes: KeyframeWorker | None) -> list[Path]:
+    """The keyframe strip: the worker's answer, or rendered here without one.
 
-        written.extend(plot_execution(result.log, out_dir, figures=figures,
-                                      refusal=refusal_marks(result.report)))
-    from cutctl.render.keyframes import keyframes_output
+    Without OpenGL (in the worker too) one line on stderr and no strip
+    (:func:`cutctl.render.keyframes.keyframes_output`'s warning); the run's other outputs
+    are unaffected. Records ``keyframes_s`` (request to written [s]) in the report's
+    ``timing.stages``, and with a worker ``keyframes_ahead_s`` (its preparation [s]).
+    """
+    if keyframes is None:
+        from cutctl.render.keyframes import keyframes_output
 
-    written.extend(keyframes_output(result.log, result.report, out_dir))
-    return written
+        return keyframes_output(result.log, result.report, out_dir)
+    try:
+        answer = keyframes.collect()
+    except RenderError as exc:
+        from cutctl.render.keyframes import warn_no_strip
+
+        warn_no_strip(exc)
+        return []
+    timing = result.report.setdefault("timing", {})
+    if isinstance(timing, dict):
+        stages = timing.setdefault("stages", {})
+        stages["keyframes_s"] = answer.seconds
+        stages["keyframes_ahead_s"] = answer.ahead_seconds
+    return [answer.path]
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
-                  workers: Sequence[OutputWorker] = ()) -> list[Path]:
+                  keyframes: KeyframeWorker | None = None) -> list[Path]:
     """Write the log, the plots and the report into ``out_dir``.
 
-    With ``workers`` (:func:`cutctl.execute.plot_worker.start_output_workers`, started
-    by the caller before the execution) the figures are drawn by those processes while
-    this renders the keyframe strip, and this waits for them before writing the report;
-    the files are the same as those drawn here without them. Workers given nothing to
-    do (no plots, or no log) are stopped.
+    With ``keyframes`` (:class:`cutctl.execute.keyframe_worker.KeyframeWorker`, forked
+    by the caller with the run's scene before the execution) the strip is rendered by
+    that process, its renderer ready, while this draws the five figures, and this waits
+    for it before writing the report; the strip is the same as the one drawn here
+    without it. A worker given nothing to do (no plots, or no log) is stopped.
 
     A run refused after its IK (or a dry run) writes the IK part of the log
     (``IK_LOG_KEYS`` and the margins, no simulated keys) and the plots drawn from it,
@@ -76,26 +87,25 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     try:
-        if "q_ref" in result.log and plots and workers:
-            from cutctl.report.plots import PLOT_STRIDE
-
-            refusal = refusal_marks(result.report)
-            for worker in workers:
-                worker.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
         if "q_ref" in result.log:
+            if plots and keyframes is not None:
+                from cutctl.render.replay import replay_from_log
+
+                keyframes.submit(replay_from_log(result.log, result.report, path="log"),
+                                 out_dir / KEYFRAMES_FILE)
             keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
             save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
                                                   if k in result.log})
             written.append(out_dir / "log.npz")
             if plots:
-                written.extend(_draw_rest(result, out_dir, workers))
-                if workers:
-                    written.extend(path for worker in workers for path in worker.collect())
-                    order = {name: i for i, name in enumerate((*PLOT_FILES, KEYFRAMES_FILE))}
-                    written.sort(key=lambda p: order.get(p.name, -1))
+                from cutctl.report.plots import plot_execution
+
+                written.extend(plot_execution(result.log, out_dir,
+                                              refusal=refusal_marks(result.report)))
+                written.extend(_keyframes(result, out_dir, keyframes))
     finally:
-        for worker in workers:
-            worker.close()
+        if keyframes is not None:
+            keyframes.close()
     for stale in (out_dir / "log.npz", out_dir / KEYFRAMES_FILE,
                   *(out_dir / name for name in PLOT_FILES)):
         if stale not in written:

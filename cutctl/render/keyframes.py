@@ -25,7 +25,8 @@ from cutctl.errors import RenderError
 from cutctl.files import atomic_path
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
-from cutctl.render.replay import CUT_PHASE, Replay, replay_from_log
+from cutctl.render.replay import CUT_PHASE, Replay, replay_from_log, scene_config_of
+from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.skill.sections import true_runs
 
@@ -65,32 +66,98 @@ def _renderer(scene: Scene, tile_size: tuple[int, int], camera: str) -> RunRende
 
 
 def render_keyframes(replay: Replay, tile_size: tuple[int, int] = TILE_SIZE,
-                     camera: str = CAMERA, scene: Scene | None = None
-                     ) -> NDArray[np.uint8]:
-    """The strip as an (H, 5 W, 3) image."""
-    width = tile_size[0]
+                     camera: str = CAMERA, scene: Scene | None = None,
+                     renderer: RunRenderer | None = None) -> NDArray[np.uint8]:
+    """The strip as an (H, 5 W, 3) image.
+
+    Args:
+        renderer: One made ahead (:func:`prepare_renderer`, its size and camera those
+            of ``tile_size`` and ``camera``), left open; used only if it draws the
+            replay's scene (:func:`scene_geometry`), else a new one is made.
+    """
+    if renderer is not None and scene_geometry(renderer.scene.config) != scene_geometry(
+            replay.scene_config):
+        renderer = None  # prepared for another placement: the strip shows the run's
+    if renderer is None:
+        scene = scene or build_scene(config=replay.scene_config, visual=True)
+        with _renderer(scene, tile_size, camera) as fresh:
+            return _strip(replay, fresh, tile_size[0])
+    return _strip(replay, renderer, tile_size[0])
+
+
+def _strip(replay: Replay, renderer: RunRenderer, width: int) -> NDArray[np.uint8]:
+    """The five tiles side by side, separated by white columns."""
     kerf = kerf_path(replay.pose[:, :3], replay.in_tissue)
     tiles = []
-    scene = scene or build_scene(config=replay.scene_config, visual=True)
-    with _renderer(scene, tile_size, camera) as renderer:
-        for label, index in keyframe_samples(replay):
-            overlay = FrameOverlay(
-                kerf_lines=renderer.kerf_world(kerf, index),
-                force_blade=None if replay.force is None else replay.force[index],
-                hud_labels=f"{label}\n|F|",
-                hud_values=f"t = {replay.t[index]:.2f} s\n{replay.force_magnitude(index):.2f} N")
-            tiles.append(renderer.render(replay.q[index], overlay).copy())
+    for label, index in keyframe_samples(replay):
+        overlay = FrameOverlay(
+            kerf_lines=renderer.kerf_world(kerf, index),
+            force_blade=None if replay.force is None else replay.force[index],
+            hud_labels=f"{label}\n|F|",
+            hud_values=f"t = {replay.t[index]:.2f} s\n{replay.force_magnitude(index):.2f} N")
+        tiles.append(renderer.render(replay.q[index], overlay).copy())
     strip = np.concatenate(tiles, axis=1)
     strip[:, width::width] = 255  # thin white separators
     return np.asarray(strip, dtype=np.uint8)
 
 
-def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None) -> float:
-    """Render the strip and write it as a PNG atomically; returns the wall time [s]."""
+def scene_geometry(config: SceneConfig | None) -> tuple[float, ...]:
+    """What :func:`cutctl.robot.scene.build_scene` draws of a placement (None: the
+    ``robots/scene.toml`` one): phantom position [m], size [m], yaw [rad], table height [m]."""
+    config = config or load_scene_config()
+    return (*config.phantom_position.tolist(), *config.phantom_size.tolist(),
+            float(config.phantom_yaw), float(config.table_height))
+
+
+def recorded_placement(config: SceneConfig) -> SceneConfig:
+    """``config`` as a replay of its run reads it back from report.json's ``scene``
+    (:func:`cutctl.render.replay.scene_config_of`): the yaw through degrees moves ~4 %
+    of yaws by an ulp. ``config`` itself if that changes more (its file was edited since)."""
+    recorded = scene_config_of({"scene": {
+        "file": config.source, "phantom_position_m": config.phantom_position.tolist(),
+        "phantom_yaw_deg": float(np.degrees(config.phantom_yaw))}}) or config
+    close = np.allclose(scene_geometry(recorded), scene_geometry(config), rtol=0, atol=1e-12)
+    return recorded if close else config
+
+
+def prepare_renderer(config: SceneConfig, tile_size: tuple[int, int] = TILE_SIZE,
+                     camera: str = CAMERA) -> RunRenderer:
+    """The strip's renderer made before the run's log exists, its shaders compiled.
+
+    The scene is built for :func:`recorded_placement` of ``config``, so that
+    :func:`render_keyframes` uses it for the run's replay. One frame is drawn at the
+    home pose with a kerf segment, a force arrow and the HUD: llvmpipe compiles the
+    shaders of each on first use (the first tile cost 0.06 s against 0.013 s for the
+    next; the first ``MjrContext`` 0.30 s, its texture mipmaps).
+
+    Raises:
+        RenderError: No OpenGL context can be made here.
+    """
+    recorded = recorded_placement(config)
+    renderer = _renderer(build_scene(config=recorded, visual=True), tile_size, camera)
+    try:
+        segment = recorded.transform_phantom_to_world(np.array([[0.0, 0.0, 0.0],
+                                                                [0.01, 0.0, 0.0]]))
+        q_home = (np.zeros(7) if recorded.q_home is None
+                  else np.asarray(recorded.q_home, dtype=np.float64))
+        renderer.render(q_home, FrameOverlay(kerf_lines=[segment],
+                                             force_blade=np.array([1.0, 0.0, 0.0]),
+                                             hud_labels="warm-up\n|F|",
+                                             hud_values="t = 0.00 s\n1.00 N"))
+    except BaseException:
+        renderer.close()
+        raise
+    return renderer
+
+
+def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None,
+                    renderer: RunRenderer | None = None) -> float:
+    """Render the strip and write it as a PNG atomically; returns the wall time [s]
+    (``renderer``: as :func:`render_keyframes`)."""
     from PIL import Image
 
     start = time.perf_counter()
-    strip = render_keyframes(replay, scene=scene)
+    strip = render_keyframes(replay, scene=scene, renderer=renderer)
     with atomic_path(path) as tmp:
         Image.fromarray(strip).save(tmp, format="PNG", compress_level=4)
     return time.perf_counter() - start
@@ -112,9 +179,14 @@ def keyframes_output(log: Mapping[str, np.ndarray], report: dict[str, Any],
         replay = replay_from_log(log, report, path="log")
         seconds = write_keyframes(replay, path)
     except RenderError as exc:
-        print(f"cutctl: warning: no keyframe strip: {exc}", file=sys.stderr)
+        warn_no_strip(exc)
         return []
     timing = report.setdefault("timing", {})
     if isinstance(timing, dict):
         timing.setdefault("stages", {})["keyframes_s"] = seconds
     return [path]
+
+
+def warn_no_strip(exc: RenderError) -> None:
+    """The one line on stderr of a run whose strip could not be rendered (no OpenGL)."""
+    print(f"cutctl: warning: no keyframe strip: {exc}", file=sys.stderr)
