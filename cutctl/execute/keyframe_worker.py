@@ -45,7 +45,7 @@ import traceback
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:
     from cutctl.render.replay import Replay
@@ -156,9 +156,11 @@ class KeyframeWorker:
             (:func:`gl_driver_loaded`), else ``"fork"``.
     """
 
-    def __init__(self, config: SceneConfig, start_method: str | None = None) -> None:
-        method = start_method or ("spawn" if gl_driver_loaded() else "fork")
-        context = multiprocessing.get_context(method)
+    def __init__(self, config: SceneConfig,
+                 start_method: Literal["fork", "spawn"] | None = None) -> None:
+        spawn = start_method == "spawn" or (start_method is None and gl_driver_loaded())
+        context = (multiprocessing.get_context("spawn") if spawn
+                   else multiprocessing.get_context("fork"))
         self._connection, theirs = context.Pipe()
         self._process = context.Process(target=_serve,
                                         args=(theirs, self._connection, config),
