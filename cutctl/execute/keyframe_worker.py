@@ -96,6 +96,7 @@ def _serve(connection: Connection, parent_end: Connection, config: SceneConfig) 
         from cutctl.render.keyframes import prepare_renderer
 
         renderer = prepare_renderer(config)
+        import PIL.PngImagePlugin  # noqa: F401  (the strip's encoder, loaded ahead: ~0.03 s)
     except SystemExit:
         raise
     except BaseException as exc:  # reported on the request
