@@ -264,7 +264,8 @@ def _process_parts(wall: float, report_path: Path) -> dict[str, float]:
     return {"start-up": wall - command, "imports+setup": command - pipeline - stages["outputs_s"],
             "plan": stages.get("plan_s", 0.0), "IK": stages.get("ik_s", 0.0),
             "simulation": stages.get("sim_s", 0.0), "pipeline rest": pipeline - known,
-            "outputs": stages["outputs_s"], "(keyframes)": stages.get("keyframes_s", 0.0)}
+            "outputs": stages["outputs_s"], "(keyframes)": stages.get("keyframes_s", 0.0),
+            "(keyframes ahead)": stages.get("keyframes_ahead_s", 0.0)}
 
 
 def bench_process(root: Path, runs: int, sim_s: float) -> float:
@@ -291,7 +292,9 @@ def bench_process(root: Path, runs: int, sim_s: float) -> float:
     if parts and all(parts):
         print("  medians [s]: " + ", ".join(
             f"{key} {statistics.median(p[key] for p in parts):.2f}" for key in parts[0])
-            + " ((keyframes): the strip, drawn while a worker draws the figures)")
+            + " ((keyframes): the strip from the request to its PNG, in its worker while"
+            " the figures are drawn; (keyframes ahead): its renderer, made while the"
+            " pipeline ran)")
     return median
 
 

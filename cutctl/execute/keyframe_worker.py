@@ -14,8 +14,11 @@ When the log exists the parent sends the :class:`~cutctl.render.replay.Replay` o
 ``replay_from_log(log, report, path="log")`` (from a thread: a child still preparing
 does not hold the parent up) and draws the five figures itself
 (:func:`cutctl.execute.outputs.write_outputs`); the child renders the five tiles and
-writes the PNG. Measured on this 2-core machine: the strip cost ~0.75 s after the log
-existed when drawn in-process (1.3 s beside the former figure workers); now ~0.1 s.
+writes the PNG. Measured on this 2-core machine (example trajectory, in alternation):
+the strip cost ~0.75 s after the log existed when drawn in-process, 1.20-1.35 s beside
+the former figure workers; now 0.20-0.21 s from the request to the PNG (kerf 0.05, five
+tiles 0.07, PNG 0.07), beside the figures, which take longer: the parent waits ~1 ms
+for it. The preparation takes 0.68-0.71 s, while the pipeline runs.
 
 The strip is the one :func:`cutctl.render.keyframes.write_keyframes` draws in-process
 (the same pixels: tests/execute/test_keyframe_worker.py); a replay of another placement

@@ -69,8 +69,9 @@ def test_a_binary_config_file_is_one_line_and_exit_2(flag: str, tmp_path,  # typ
 
 
 def test_bad_input_after_the_figure_worker_forked_leaves_no_process(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """--noise-seed is checked after the figures' child is forked (plots on): exit 2, and
-    the child is stopped before main returns (in-process callers get no stray process)."""
+    """Bad input with plots on: exit 2, and no process left when main returns (--noise-seed
+    is now checked before the keyframe worker is forked; bad input after the fork:
+    tests/execute/test_keyframe_worker.py)."""
     import multiprocessing
 
     from cutctl.paths import TRAJECTORIES_DIR

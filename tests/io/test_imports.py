@@ -78,9 +78,10 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
     assert not loaded(modules, "cutctl.render") and not loaded(modules, "cutctl.forces")
 
 
-def test_execute_with_plots_draws_the_figures_outside_this_process(tmp_path: Path) -> None:
-    """The figures come from the forked plot worker (cutctl.execute.plot_worker): the
-    command's own process imports no matplotlib, only what the keyframe strip needs."""
+def test_execute_with_plots_imports_no_matplotlib(tmp_path: Path) -> None:
+    """The figures are drawn in the command's own process without matplotlib
+    (cutctl.report.plots), the keyframe strip by its forked worker
+    (cutctl.execute.keyframe_worker)."""
     example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
     short = Trajectory(t=example.t[:31], position=example.position[:31],
                        quaternion=example.quaternion[:31], rho=None, seed=None)
