@@ -172,14 +172,13 @@ class KeyframeWorker:
         self._process.start()
         theirs.close()
         self._sender: threading.Thread | None = None
-        self._send_failure: BaseException | None = None
         self._collected = False
 
     def _send(self, request: tuple[Any, ...]) -> None:
         try:
             self._connection.send(request)
-        except (OSError, ValueError) as exc:  # the child died, or close() closed the pipe
-            self._send_failure = exc
+        except (OSError, ValueError):  # the child died (collect: EOF), or close() closed it
+            pass
 
     def submit(self, replay: Replay, path: Path) -> None:
         """Ask for the strip of ``replay`` at ``path`` (sent from a thread: returns at once)."""
