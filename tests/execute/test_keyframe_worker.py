@@ -4,7 +4,8 @@ parent, and nothing left running or written after a close.
 
 The in-process reference strips are drawn in a forked helper: a process that has made
 an OpenGL context cannot fork a working renderer (cutctl.execute.keyframe_worker
-.gl_driver_loaded), and these tests fork workers from this one."""
+.gl_driver_loaded), and these tests fork workers from this one (after tests that
+rendered here, the workers and helpers are spawned)."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ import cutctl.render.keyframes
 import cutctl.render.renderer
 import cutctl.report.plots
 from cutctl.errors import RenderError
-from cutctl.execute.keyframe_worker import KeyframeWorker
+from cutctl.execute.keyframe_worker import KeyframeWorker, gl_driver_loaded
 from cutctl.execute.outputs import write_outputs
 from cutctl.files import atomic_path
 from cutctl.render.keyframes import recorded_placement, scene_geometry
@@ -60,8 +61,10 @@ def _pixels(path: Path) -> np.ndarray:
 
 
 def _in_a_fork(function: Any, *args: Any) -> None:
-    """Run ``function(*args)`` in a forked process (its OpenGL stays there)."""
-    process = multiprocessing.get_context("fork").Process(target=function, args=args)
+    """Run ``function(*args)`` in a forked process (its OpenGL stays there); spawned if
+    this one has made a context already (tests run after tests/render, say)."""
+    method = "spawn" if gl_driver_loaded() else "fork"
+    process = multiprocessing.get_context(method).Process(target=function, args=args)
     process.start()
     process.join()
     assert process.exitcode == 0
