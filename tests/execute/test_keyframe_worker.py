@@ -211,8 +211,11 @@ def test_closing_before_collect_stops_the_child_and_leaves_nothing(
     worker = KeyframeWorker(load_scene_config(), start_method="fork")
     worker.submit(replay_from_log(_log(), {}), tmp_path / "keyframes.png")
     deadline = time.monotonic() + 20.0
-    while not list(tmp_path.iterdir()) and time.monotonic() < deadline:
-        time.sleep(0.02)  # until the child is writing
+    # Until the child is inside the write (its bytes there: before them, atomic_path
+    # has made the file but not yet entered the try that removes it).
+    while (not any(p.stat().st_size for p in tmp_path.iterdir())
+           and time.monotonic() < deadline):
+        time.sleep(0.02)
     assert list(tmp_path.iterdir()), "the child never started writing"
     child = worker._process.pid
     worker.close()
