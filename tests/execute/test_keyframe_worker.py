@@ -118,7 +118,7 @@ def test_write_outputs_with_a_worker_writes_what_it_writes_without(
     worker = KeyframeWorker(load_scene_config())
     with_worker = write_outputs(result, tmp_path / "with",  # type: ignore[arg-type]
                                 keyframes=worker)
-    assert not worker._process.is_alive()
+    assert not worker.process.is_alive()
     stages = result.report["timing"]["stages"]
     assert stages["keyframes_s"] > 0 and stages["keyframes_ahead_s"] > 0
     _in_a_fork(write_outputs, result, tmp_path / "without")
@@ -147,7 +147,7 @@ def test_no_gl_in_the_child_is_one_warning_and_no_strip(
     assert err == ["cutctl: warning: no keyframe strip: no OpenGL context for rendering "
                    "(egl: none; osmesa: none)"]
     assert "keyframes_s" not in result.report.get("timing", {}).get("stages", {})
-    assert not worker._process.is_alive()
+    assert not worker.process.is_alive()
 
 
 def _no_renderer(config: Any) -> None:
@@ -167,7 +167,7 @@ def test_an_exception_in_the_worker_is_raised_in_the_parent(
         worker.collect()
     assert any("in the keyframe worker" in note for note in caught.value.__notes__)
     worker.close()
-    assert not worker._process.is_alive()
+    assert not worker.process.is_alive()
 
 
 def test_a_dying_worker_is_a_runtime_error(tmp_path: Path,
@@ -187,11 +187,11 @@ def test_a_dying_worker_is_a_runtime_error(tmp_path: Path,
 
 def test_an_unused_worker_is_stopped_and_collect_needs_a_submit() -> None:
     worker = KeyframeWorker(load_scene_config())
-    with pytest.raises(RuntimeError, match="before submit"):
+    with pytest.raises(RuntimeError, match="collect before submit"):
         worker.collect()
     worker.close()
-    assert not worker._process.is_alive()
-    assert worker._process.exitcode is not None
+    assert not worker.process.is_alive()
+    assert worker.process.exitcode is not None
 
 
 def test_closing_before_collect_stops_the_child_and_leaves_nothing(
@@ -217,7 +217,7 @@ def test_closing_before_collect_stops_the_child_and_leaves_nothing(
            and time.monotonic() < deadline):
         time.sleep(0.02)
     assert list(tmp_path.iterdir()), "the child never started writing"
-    child = worker._process.pid
+    child = worker.process.pid
     worker.close()
     assert child is not None
     with pytest.raises(ProcessLookupError):
@@ -253,7 +253,7 @@ def test_execute_closes_the_worker_on_bad_input_after_the_fork(
 
     monkeypatch.setattr(cutctl.execute.pipeline, "execute_trajectory", interrupted)
     assert main(["execute", example, "--out", str(tmp_path / "run"), "--quiet"]) == 130
-    assert len(started) == 2 and not any(w._process.is_alive() for w in started)
+    assert len(started) == 2 and not any(w.process.is_alive() for w in started)
     assert multiprocessing.active_children() == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "run"]
     assert list((tmp_path / "run").iterdir()) == []  # made writable, then nothing
