@@ -63,8 +63,10 @@ def run_execute(args: argparse.Namespace) -> int:
     from cutctl.trajectory import load_trajectory
 
     trajectory = load_trajectory(args.trajectory)
-    keyframes = None  # the strip's child (keyframe_worker), forked once the scene is read
-    try:  # bad input or a refusal from here on: stop the strip's child first
+    # The strip's and the figures' children (keyframe_worker, figure_worker), forked
+    # once the scene is read.
+    keyframes = figures = None
+    try:  # bad input or a refusal from here on: stop the children first
         if args.noise_seed < 0:
             raise InputError(f"--noise-seed must be non-negative, got {args.noise_seed}")
         if args.tissue_config is not None:  # refuse a bad file now (exit 2, naming the key)
@@ -77,9 +79,11 @@ def run_execute(args: argparse.Namespace) -> int:
 
         panda, scene = load_scene_file(args.scene)  # a bad scene file: exit 2, nothing written
         if not args.no_plots and args.robot is None:  # on a robot, no CPU beside the FCI
+            from cutctl.execute.figure_worker import FigureWorker
             from cutctl.execute.keyframe_worker import KeyframeWorker
 
             keyframes = KeyframeWorker(scene.config)  # no GL context here before the fork
+            figures = FigureWorker()
         if args.out.exists() and not args.out.is_dir():
             raise InputError(f"--out {args.out}: exists and is not a directory")
         from cutctl.files import require_writable_dir
@@ -109,12 +113,14 @@ def run_execute(args: argparse.Namespace) -> int:
         result = execute_trajectory(trajectory, options, panda=panda, scene=scene,
                                     executor=executor)
     except BaseException:
-        if keyframes is not None:
-            keyframes.close()
+        for worker in (figures, keyframes):
+            if worker is not None:
+                worker.close()
         raise
     result.report["trajectory"]["path"] = str(args.trajectory)
     plots_start = time.perf_counter()
-    write_outputs(result, args.out, plots=not args.no_plots, keyframes=keyframes)
+    write_outputs(result, args.out, plots=not args.no_plots, keyframes=keyframes,
+                  figures=figures)
     total = time.perf_counter() - start
     timing = result.report.setdefault("timing", {})
     timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - plots_start

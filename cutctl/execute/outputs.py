@@ -10,6 +10,7 @@ from cutctl.files import save_json_atomic, save_npz_atomic
 from cutctl.report.plots import PLOT_FILES
 
 if TYPE_CHECKING:
+    from cutctl.execute.figure_worker import FigureWorker
     from cutctl.execute.keyframe_worker import KeyframeWorker
     from cutctl.execute.pipeline import ExecutionResult
 
@@ -68,14 +69,17 @@ def _keyframes(result: ExecutionResult, out_dir: Path,
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
-                  keyframes: KeyframeWorker | None = None) -> list[Path]:
+                  keyframes: KeyframeWorker | None = None,
+                  figures: FigureWorker | None = None) -> list[Path]:
     """Write the log, the plots and the report into ``out_dir``.
 
     With ``keyframes`` (:class:`cutctl.execute.keyframe_worker.KeyframeWorker`, forked
     by the caller with the run's scene before the execution) the strip is rendered by
-    that process, its renderer ready, while this draws the five figures, and this waits
-    for it before writing the report; the strip is the same as the one drawn here
-    without it. A worker given nothing to do (no plots, or no log) is stopped.
+    that process, its renderer ready; with ``figures``
+    (:class:`cutctl.execute.figure_worker.FigureWorker`) the five figures are drawn by
+    that one, warm; this waits for both before writing the report. What a worker
+    writes is what is drawn here without it. A worker given nothing to do (no plots, or
+    no log) is stopped.
 
     A run refused after its IK (or a dry run) writes the IK part of the log
     (``IK_LOG_KEYS`` and the margins, no simulated keys) and the plots drawn from it,
@@ -88,6 +92,11 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
     written: list[Path] = []
     try:
         if "q_ref" in result.log:
+            refusal = refusal_marks(result.report)
+            if plots and figures is not None:
+                from cutctl.report.plots import PLOT_STRIDE
+
+                figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
             if plots and keyframes is not None:
                 from cutctl.render.replay import replay_from_log
 
@@ -98,14 +107,17 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                                                   if k in result.log})
             written.append(out_dir / "log.npz")
             if plots:
-                from cutctl.report.plots import plot_execution
+                if figures is not None:
+                    written.extend(figures.collect())
+                else:
+                    from cutctl.report.plots import plot_execution
 
-                written.extend(plot_execution(result.log, out_dir,
-                                              refusal=refusal_marks(result.report)))
+                    written.extend(plot_execution(result.log, out_dir, refusal=refusal))
                 written.extend(_keyframes(result, out_dir, keyframes))
     finally:
-        if keyframes is not None:
-            keyframes.close()
+        for worker in (figures, keyframes):
+            if worker is not None:
+                worker.close()
     for stale in (out_dir / "log.npz", out_dir / KEYFRAMES_FILE,
                   *(out_dir / name for name in PLOT_FILES)):
         if stale not in written:

@@ -70,7 +70,7 @@ def _mark_refusal(ax: Axes, refusal: Mapping[str, Any] | None, label: bool = Fal
 
 def plot_execution(log: Mapping[str, np.ndarray], out_dir: Path, stride: int = PLOT_STRIDE,
                    refusal: Mapping[str, Any] | None = None,
-                   figures: Collection[str] = PLOT_FILES, ahead: None = None) -> list[Path]:
+                   figures: Collection[str] = PLOT_FILES) -> list[Path]:
     """Write the execution figures into ``out_dir``; returns their paths.
 
     Args:
@@ -233,13 +233,26 @@ def _plot_margins(log: Mapping[str, np.ndarray], s: slice, t: np.ndarray,
     return writer.submit(fig, path)
 
 
-def warm_up() -> None:  # TRANSITIONAL: the figure worker's hook, removed with the worker
-    """Load Pillow and the figures' fonts."""
-    from cutctl.report.raster import font
 
-    font(10)
+def warm_up() -> None:
+    """Load what the first figure would: Pillow's drawing, font and PNG modules, the
+    fonts at every size the figures use, and one small figure with each kind of artist
+    (dashes, a span, a log axis, a legend) drawn and encoded into memory; writes
+    nothing. For :mod:`cutctl.execute.figure_worker`, which calls it while the run goes
+    on: a cold first figure cost ~0.15 s more than a warm one."""
+    import io
 
+    from PIL import PngImagePlugin  # noqa: F401  (the encoder)
 
-def figures_ahead(figures: Collection[str]) -> None:  # TRANSITIONAL (as warm_up)
-    """Nothing to lay out ahead any more."""
-    return None
+    figure = Figure(2, 1, (2.0, 2.0), dpi=PLOT_DPI, sharex=True)
+    top, bottom = figure.axes
+    top.plot([0.0, 1.0], [0.0, 1.0], "--", lw=1, label="warm-up")
+    top.plot([0.0, 1.0], [1.0, 0.0], ":", lw=1)
+    top.axvspan(0.2, 0.4, color="tab:red", alpha=0.08)
+    top.set_title("warm-up")
+    top.legend(fontsize=8)
+    bottom.semilogy([0.0, 1.0], [1e-3, 1.0], lw=1, label="warm-up")
+    bottom.legend(fontsize=7)
+    bottom.set_ylabel("warm-up [mm]")
+    bottom.set_xlabel("t [s]")
+    figure.render().save(io.BytesIO(), format="PNG", compress_level=1)

@@ -79,9 +79,10 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
 
 
 def test_execute_with_plots_imports_no_matplotlib(tmp_path: Path) -> None:
-    """The figures are drawn in the command's own process without matplotlib
-    (cutctl.report.plots), the keyframe strip by its forked worker
-    (cutctl.execute.keyframe_worker)."""
+    """No matplotlib anywhere (cutctl.report.raster draws the figures), and no Pillow
+    in the command's own process: the figures are drawn by the
+    forked figure worker (cutctl.execute.figure_worker), the strip by the keyframe
+    worker (cutctl.execute.keyframe_worker)."""
     example = load_trajectory(TRAJECTORIES_DIR / "example.npz")
     short = Trajectory(t=example.t[:31], position=example.position[:31],
                        quaternion=example.quaternion[:31], rho=None, seed=None)
@@ -90,5 +91,7 @@ def test_execute_with_plots_imports_no_matplotlib(tmp_path: Path) -> None:
                                    tmp_path)
     assert code == 0
     assert (tmp_path / "run" / "blade_pose.png").is_file()
+    assert (tmp_path / "run" / "keyframes.png").is_file()
     assert not loaded(modules, "matplotlib")
+    assert not loaded(modules, "PIL")
     assert [p for p in HEAVY if loaded(modules, p)] == []
