@@ -11,6 +11,7 @@ line grows smoothly with the blade.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -68,11 +69,14 @@ def kerf_path(position: FloatArray, in_tissue: NDArray[np.bool_],
     """Build the kerf from blade tip positions (M, 3) [m, phantom frame] and the in-tissue flags."""
     surface = np.column_stack([position[:, 0], position[:, 1], np.zeros(len(position))])
     points, samples = [], []
+    xs, ys = position[:, 0].tolist(), position[:, 1].tolist()  # floats: ~25x numpy's per-point
     for start, stop in true_runs(in_tissue):
         keep = [start]
+        last_x, last_y = xs[start], ys[start]
         for i in range(start + 1, stop):
-            if np.linalg.norm(surface[i, :2] - surface[keep[-1], :2]) >= spacing:
+            if math.hypot(xs[i] - last_x, ys[i] - last_y) >= spacing:
                 keep.append(i)
+                last_x, last_y = xs[i], ys[i]
         if keep[-1] != stop - 1:
             keep.append(stop - 1)
         idx = np.asarray(keep, dtype=np.int64)

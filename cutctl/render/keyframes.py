@@ -34,6 +34,9 @@ KEYFRAMES_FILE = "keyframes.png"
 TILE_SIZE = (480, 360)  # [px] width, height of one tile
 CAMERA = "blade"
 MIN_CUT_SAMPLES = 50  # in-tissue runs shorter than this (50 ms at 1 kHz) are not cuts
+# The blade close-up shows no sky: its scene is built without the sky's texture (the
+# same pixels, tested; 0.53 -> 0.39 s to prepare the renderer, the texture's shaders).
+SKYBOX = False
 
 
 def keyframe_samples(replay: Replay) -> list[tuple[str, int]]:
@@ -79,7 +82,7 @@ def render_keyframes(replay: Replay, tile_size: tuple[int, int] = TILE_SIZE,
             replay.scene_config):
         renderer = None  # prepared for another placement: the strip shows the run's
     if renderer is None:
-        scene = scene or build_scene(config=replay.scene_config, visual=True)
+        scene = scene or build_scene(config=replay.scene_config, visual=True, skybox=SKYBOX)
         with _renderer(scene, tile_size, camera) as fresh:
             return _strip(replay, fresh, tile_size[0])
     return _strip(replay, renderer, tile_size[0])
@@ -134,7 +137,8 @@ def prepare_renderer(config: SceneConfig, tile_size: tuple[int, int] = TILE_SIZE
         RenderError: No OpenGL context can be made here.
     """
     recorded = recorded_placement(config)
-    renderer = _renderer(build_scene(config=recorded, visual=True), tile_size, camera)
+    renderer = _renderer(build_scene(config=recorded, visual=True, skybox=SKYBOX), tile_size,
+                         camera)
     try:
         segment = recorded.transform_phantom_to_world(np.array([[0.0, 0.0, 0.0],
                                                                 [0.01, 0.0, 0.0]]))
@@ -159,7 +163,8 @@ def write_keyframes(replay: Replay, path: Path, scene: Scene | None = None,
     start = time.perf_counter()
     strip = render_keyframes(replay, scene=scene, renderer=renderer)
     with atomic_path(path) as tmp:
-        Image.fromarray(strip).save(tmp, format="PNG", compress_level=4)
+        # zlib level 2: 37 ms, 190 KB here (level 4: 60 ms, 164 KB; level 1: 49 ms, 211 KB)
+        Image.fromarray(strip).save(tmp, format="PNG", compress_level=2)
     return time.perf_counter() - start
 
 

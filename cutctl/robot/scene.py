@@ -107,11 +107,13 @@ def _add_phantom_and_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
 
 
 def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None = None,
-                *, visual: bool = False) -> Scene:
+                *, visual: bool = False, skybox: bool = True) -> Scene:
     """Compile the scene from the Panda URDF and the ``robots/`` configuration.
 
     ``visual=True`` adds the render-only geometry (meshes, materials, lights, cameras:
-    :mod:`cutctl.robot.scene_visual`); the physics is the same either way.
+    :mod:`cutctl.robot.scene_visual`), with the sky's texture unless ``skybox=False``
+    (a view that shows no sky: its texture costs a software rasteriser ~0.13 s of
+    shader compilation per render context); the physics is the same either way.
     """
     scalpel = scalpel or load_scalpel_config()
     config = config or load_scene_config()
@@ -134,7 +136,7 @@ def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None
     if visual:
         from cutctl.robot.scene_visual import add_visual_geometry
 
-        add_visual_geometry(spec, scalpel, config)
+        add_visual_geometry(spec, scalpel, config, skybox=skybox)
     for name, tau_max in zip(ARM_JOINT_NAMES, PANDA_JOINT_LIMITS.tau_max, strict=True):
         act = spec.add_actuator(name=f"motor_{name}", target=name,
                                 trntype=mujoco.mjtTrn.mjTRN_JOINT)

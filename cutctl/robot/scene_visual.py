@@ -187,7 +187,7 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
                       shininess=0.6)
 
 
-def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
+def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, skybox: bool) -> None:
     world = spec.worldbody
     for name, material in (("phantom", SKIN_MATERIAL), ("table", "table")):
         geom = spec.geom(name)  # added by cutctl.robot.scene
@@ -224,9 +224,10 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.visual.quality.numslices = 16  # the handle capsule: fewer triangles
     spec.visual.quality.numstacks = 8
     spec.visual.quality.offsamples = 0  # 4x MSAA: 2.6-3.2x the CPU (render_bench.py, 5)
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=384,
-                     rgb1=[0.78, 0.8, 0.84], rgb2=[0.38, 0.4, 0.45])
+    if skybox:
+        spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=384,
+                         rgb1=[0.78, 0.8, 0.84], rgb2=[0.38, 0.4, 0.45])
     spec.visual.map.znear = 0.005  # of the model extent: close-ups do not clip
 
 
@@ -248,16 +249,17 @@ def _add_cameras(spec: mujoco.MjSpec, config: SceneConfig) -> None:
 
 
 def add_visual_geometry(spec: mujoco.MjSpec, scalpel: ScalpelConfig,
-                        config: SceneConfig) -> None:
+                        config: SceneConfig, skybox: bool = True) -> None:
     """Dress a built scene spec for rendering (visual-only: no mass, no contacts).
 
     Call after the scalpel, phantom and table have been added and before compiling.
+    ``skybox=False`` leaves out the sky's texture (for views that show no sky).
     """
     spec.compiler.discardvisual = False
     _add_materials(spec)
     _add_panda_meshes(spec)
     _add_blade(spec, scalpel)
-    _add_environment(spec, config)
+    _add_environment(spec, config, skybox)
     _add_cameras(spec, config)
     for geom in spec.geoms:  # the scene's own geoms (handle, phantom, table) included
         _inert(geom)

@@ -135,6 +135,22 @@ def test_keyframe_strip_in_execute_outputs(short_run: tuple[ExecutionResult, Pat
     assert not (tmp_path / KEYFRAMES_FILE).exists()
 
 
+def test_keyframes_without_the_sky_texture_are_the_same_pixels(
+        short_run: tuple[ExecutionResult, Path]) -> None:
+    """The strip's scene leaves out the sky's texture (keyframes.SKYBOX): the blade
+    close-up shows no sky, so the strip is the same with it."""
+    from cutctl.render import keyframes
+
+    _, run_dir = short_run
+    replay = load_replay(run_dir)
+    assert keyframes.SKYBOX is False
+    with_sky = build_scene(config=replay.scene_config, visual=True, skybox=True)
+    without = build_scene(config=replay.scene_config, visual=True, skybox=False)
+    assert with_sky.model.ntex == without.model.ntex + 1
+    np.testing.assert_array_equal(keyframes.render_keyframes(replay, scene=with_sky),
+                                  keyframes.render_keyframes(replay, scene=without))
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["--size", "12x"], "--size"), (["--size", "641x480"], "--size"),
     (["--size", "abc"], "--size"), (["--fps", "0"], "--fps"), (["--fps", "-3"], "--fps"),
