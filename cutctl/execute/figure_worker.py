@@ -25,7 +25,7 @@ from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
-from cutctl.execute.worker import Worker
+from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 
 
 def _prepare() -> bool:
@@ -57,7 +57,8 @@ class FigureWorker:
 
     def __init__(self, figures: Collection[str] | None = None) -> None:
         self.figures = None if figures is None else tuple(figures)
-        self._worker = Worker("figure worker", _prepare, _draw, None)
+        self._worker = Worker("figure worker", _prepare, _draw, None,
+                              niceness=PREPARATION_NICENESS)
 
     @property
     def process(self) -> Any:

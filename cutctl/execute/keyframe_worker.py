@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from cutctl.execute.worker import Worker
+from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 
 if TYPE_CHECKING:
     from cutctl.render.replay import Replay
@@ -113,6 +113,7 @@ class KeyframeWorker:
                  start_method: Literal["fork", "spawn"] | None = None) -> None:
         spawn = start_method == "spawn" or (start_method is None and gl_driver_loaded())
         self._worker = Worker("keyframe worker", _prepare, _write_strip, _release, (config,),
+                              niceness=PREPARATION_NICENESS,
                               start_method="spawn" if spawn else "fork")
 
     @property

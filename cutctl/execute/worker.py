@@ -29,6 +29,7 @@ module-level functions.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
 import threading
 import time
@@ -37,6 +38,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any, Literal
+
+# The output workers' nice increment: they prepare while the parent runs the pipeline,
+# which is what the command waits for; on this 2-core machine the whole process's
+# median went 1.98 -> 1.87 s (5 runs each, in alternation, nice 0 against 10).
+PREPARATION_NICENESS = 10
 
 
 @dataclass(frozen=True)
@@ -71,11 +77,13 @@ def _on_terminate(signum: int, frame: Any) -> None:
 
 def _serve(connection: Connection, parent_end: Connection, prepare: Callable[..., Any],
            handle: Callable[[Any, Any], Any], release: Callable[[Any], None] | None,
-           args: tuple[Any, ...]) -> None:
+           args: tuple[Any, ...], niceness: int) -> None:
     """The child: prepare, wait for the request, handle it, reply."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_terminate)
     parent_end.close()  # so that the parent's exit is an EOF here
+    if niceness:
+        os.nice(niceness)  # the parent's pipeline first; this one takes the idle core
     start = time.monotonic()
     state = None
     failure: tuple[BaseException, str] | None = None
@@ -122,18 +130,21 @@ class Worker:
         args: ``prepare``'s arguments.
         start_method: ``"fork"`` (ready at once, with this process's modules loaded) or
             ``"spawn"`` (a fresh interpreter).
+        niceness: Added to the child's nice value (``os.nice``) when it starts, so that
+            while both run the parent gets the CPU first; 0: as the parent.
     """
 
     def __init__(self, what: str, prepare: Callable[..., Any],
                  handle: Callable[[Any, Any], Any], release: Callable[[Any], None] | None,
                  args: tuple[Any, ...] = (),
-                 start_method: Literal["fork", "spawn"] = "fork") -> None:
+                 start_method: Literal["fork", "spawn"] = "fork", niceness: int = 0) -> None:
         self.what = what
         context = (multiprocessing.get_context("spawn") if start_method == "spawn"
                    else multiprocessing.get_context("fork"))
         self._connection, theirs = context.Pipe()
         self._process = context.Process(
-            target=_serve, args=(theirs, self._connection, prepare, handle, release, args),
+            target=_serve,
+            args=(theirs, self._connection, prepare, handle, release, args, niceness),
             name=f"cutctl-{what.replace(' ', '-')}", daemon=True)
         self._process.start()
         theirs.close()
