@@ -14,7 +14,7 @@ from PIL import Image
 import cutctl.report.plots
 from cutctl.execute.figure_worker import FigureWorker
 from cutctl.report.plots import PLOT_FILES, PLOT_STRIDE, plot_execution
-from tests.report.test_plots import synthetic_log
+from tests.report.helpers import synthetic_log
 
 REFUSAL = {"time_s": 0.6, "onset_s": 0.45, "label": "reach limit"}
 

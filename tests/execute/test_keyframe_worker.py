@@ -31,28 +31,12 @@ from cutctl.files import atomic_path
 from cutctl.render.keyframes import recorded_placement, scene_geometry
 from cutctl.render.replay import replay_from_log
 from cutctl.robot.config import load_scene_config
-from cutctl.spatial import euler_to_quaternion
+from tests.report.helpers import synthetic_log
 
 
 def _log(n: int = 900) -> dict[str, np.ndarray]:
-    """A synthetic log at 1 kHz with every key the figures and the strip read."""
-    t = np.arange(n) * 1e-3
-    phase = 2 * np.pi * t / t[-1]
-    position = np.stack([0.02 * np.sin(phase), 0.01 * np.cos(phase), 0.001 * t], axis=1)
-    angles = np.stack([0.1 * np.sin(phase), 0.05 * t, 0.3 * np.cos(phase)]).astype(np.float64)
-    quaternion = euler_to_quaternion(angles[0], angles[1], angles[2])
-    pose_cmd = np.concatenate([position, quaternion], axis=1)
-    offsets = np.array([1e-5, -2e-5, 3e-5, 0.0, 0.0, 0.0, 0.0])
-    q_ref = load_scene_config().q_home + 0.3 * np.sin(np.outer(phase, np.arange(1, 8) * 0.3))
-    return {"t": t, "pose_cmd": pose_cmd, "pose_ik": pose_cmd + offsets,
-            "pose_sim": pose_cmd + 3 * offsets, "q_ref": q_ref,
-            "qd_ref": np.gradient(q_ref, t, axis=0), "q": q_ref + 1e-4,
-            "qd": np.gradient(q_ref, t, axis=0) * 1.01,
-            "force": np.stack([-np.sin(phase), 0.2 * np.cos(phase), 0.1 + 0 * t], axis=1),
-            "torque": 0.01 * np.stack([np.cos(phase), np.sin(phase), t], axis=1),
-            "in_tissue": (t > 0.2) & (t < 0.7), "sigma_min": 0.1 + 0.01 * np.sin(phase),
-            "reach_margin": 0.05 + 0 * t, "joint_limit_margin": 0.3 + 0.1 * np.cos(phase),
-            "phase": np.ones(n, dtype=np.int8)}
+    """A synthetic log about the scene's home pose (tests.report.helpers)."""
+    return synthetic_log(n, q_centre=load_scene_config().q_home)
 
 
 def _pixels(path: Path) -> np.ndarray:
