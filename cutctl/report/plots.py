@@ -6,9 +6,10 @@ only) gives the same figures without the simulated curves, with the refusal mark
 red line at its time and, shaded, the approach to its cause from the divergence onset.
 ``margins.png`` shows the reach margins along q_ref (:mod:`cutctl.robot.reach`).
 
-The five figures cost ~0.15 s of CPU together on the example (14.7 s of motion) and
-need no matplotlib, which took ~0.9 s to import and warm and ~1.4–2.2 s to draw them
-(``tools/bench_execute.py``); they are drawn in the ``cutctl execute`` process itself.
+The five figures cost 0.34 s of CPU together on the example (14.7 s of motion, warm:
+blade_pose 0.09, joints 0.08, the others 0.06 each) and need no matplotlib, which took
+~0.9 s to import and warm and ~1.4–2.2 s to draw them. ``cutctl execute`` draws them in
+a forked worker (:mod:`cutctl.execute.figure_worker`); other callers here.
 """
 
 from __future__ import annotations

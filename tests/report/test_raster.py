@@ -11,20 +11,22 @@ import pytest
 from PIL import Image
 
 from cutctl.report.raster import (
-    MARGIN,
     SUPERSAMPLE,
-    TICK_STEPS,
     Axes,
     Figure,
     LegendLayout,
     PngWriter,
     dash_runs,
-    format_ticks,
     legend_layout,
+    to_rgb,
+)
+from cutctl.report.ticks import (
+    MARGIN,
+    TICK_STEPS,
+    format_ticks,
     log_ticks,
     nice_ticks,
     tick_decimals,
-    to_rgb,
     view_limits,
 )
 
