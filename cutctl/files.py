@@ -56,10 +56,10 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     final.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp" + final.suffix,
                                     dir=final.parent)
-    os.close(fd)
     tmp = Path(tmp_name)
-    os.chmod(tmp, 0o666 & ~_current_umask())  # mkstemp makes 0600; outputs are ordinary files
-    try:
+    try:  # from here on (a signal's exception included) the temporary file is removed
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_current_umask())  # mkstemp makes 0600: outputs are ordinary
         yield tmp
         os.replace(tmp, final)
     finally:
