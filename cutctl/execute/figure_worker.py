@@ -76,10 +76,12 @@ class FigureWorker:
         self._worker.submit((plot_log, str(out_dir),
                              None if refusal is None else dict(refusal), tuple(figures)))
 
-    def collect(self) -> list[Path]:
+    def collect(self, timeout_s: float | None = None) -> list[Path]:
         """The paths written, in :data:`~cutctl.report.plots.PLOT_FILES` order, or the
-        child's exception raised again here (a child that dies: ``RuntimeError``)."""
-        return [Path(p) for p in self._worker.collect().result]
+        child's exception raised again here (a child that dies: ``RuntimeError``; no
+        answer within ``timeout_s`` [s] (None: ``ANSWER_TIMEOUT_S``): ``TimeoutError``, the
+        child stopped)."""
+        return [Path(p) for p in self._worker.collect(timeout_s).result]
 
     def close(self) -> None:
         """Stop the child unless it has answered (:meth:`Worker.close`)."""

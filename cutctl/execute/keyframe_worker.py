@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from cutctl.errors import RenderError
 from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 
 if TYPE_CHECKING:
@@ -125,14 +126,18 @@ class KeyframeWorker:
         """Ask for the strip of ``replay`` at ``path`` (sent from a thread: returns at once)."""
         self._worker.submit((replay, str(path)))
 
-    def collect(self) -> StripAnswer:
+    def collect(self, timeout_s: float | None = None) -> StripAnswer:
         """Wait for the child's answer, or raise its exception again here.
 
         Raises:
-            RenderError: No OpenGL in the child (the caller warns, writes no strip).
+            RenderError: No OpenGL in the child, or no answer within ``timeout_s`` [s]
+                (the child is stopped): the caller warns and writes no strip.
             RuntimeError: The child died, or no request was submitted.
         """
-        answer = self._worker.collect()
+        try:
+            answer = self._worker.collect(timeout_s)
+        except TimeoutError as exc:
+            raise RenderError(str(exc)) from exc
         return StripAnswer(Path(answer.result), answer.seconds, answer.ahead_seconds)
 
     def close(self) -> None:

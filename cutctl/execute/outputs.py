@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -107,12 +108,18 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                                                   if k in result.log})
             written.append(out_dir / "log.npz")
             if plots:
+                drawn = None
                 if figures is not None:
-                    written.extend(figures.collect())
-                else:
+                    try:
+                        drawn = figures.collect()
+                    except TimeoutError as exc:  # a hung worker: draw them here instead
+                        print(f"cutctl: warning: {exc}; drawing the figures here",
+                              file=sys.stderr)
+                if drawn is None:
                     from cutctl.report.plots import plot_execution
 
-                    written.extend(plot_execution(result.log, out_dir, refusal=refusal))
+                    drawn = plot_execution(result.log, out_dir, refusal=refusal)
+                written.extend(drawn)
                 written.extend(_keyframes(result, out_dir, keyframes))
     finally:
         for worker in (figures, keyframes):

@@ -43,6 +43,9 @@ from typing import Any, Literal
 # which is what the command waits for; on this 2-core machine the whole process's
 # median went 1.98 -> 1.87 s (5 runs each, in alternation, nice 0 against 10).
 PREPARATION_NICENESS = 10
+# [s] longest wait for a child's answer, its preparation included (normally < 1 s): one
+# that hangs (e.g. a GL driver that never returns) is stopped rather than waited for.
+ANSWER_TIMEOUT_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -172,15 +175,29 @@ class Worker:
                                         daemon=True)
         self._sender.start()
 
-    def collect(self) -> WorkerAnswer:
+    def collect(self, timeout_s: float | None = None) -> WorkerAnswer:
         """Wait for the child's answer, or raise its exception again here.
 
+        Args:
+            timeout_s: Longest wait [s] (None: :data:`ANSWER_TIMEOUT_S`); then the child
+                is stopped.
+
         Raises:
+            TimeoutError: No answer within ``timeout_s`` (the child is stopped).
             RuntimeError: The child died, or no request was submitted.
         """
         if self._sender is None:
             raise RuntimeError(f"{self.what}: collect before submit")
         self._sender.join()
+        timeout_s = ANSWER_TIMEOUT_S if timeout_s is None else timeout_s
+        try:
+            answered = self._connection.poll(timeout_s)
+        except (EOFError, OSError):
+            answered = True  # the child is gone: recv says so below
+        if not answered:
+            self.close()
+            raise TimeoutError(f"the {self.what} did not answer within {timeout_s:g} s "
+                               "and was stopped")
         try:
             answer = self._connection.recv()
         except (EOFError, OSError):

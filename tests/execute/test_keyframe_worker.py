@@ -241,3 +241,24 @@ def test_execute_closes_the_worker_on_bad_input_after_the_fork(
     assert multiprocessing.active_children() == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "run"]
     assert list((tmp_path / "run").iterdir()) == []  # made writable, then nothing
+
+
+def test_a_strip_that_never_comes_is_a_render_error(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No answer within the timeout: the child is stopped and the caller gets the
+    RenderError it turns into its one warning line (no strip, the run goes on)."""
+    import cutctl.execute.worker
+    from cutctl.errors import RenderError
+
+    def hangs(replay: Any, path: Path, renderer: Any = None) -> float:
+        time.sleep(60.0)
+        return 60.0
+
+    monkeypatch.setattr(cutctl.render.keyframes, "prepare_renderer", _no_renderer)
+    monkeypatch.setattr(cutctl.render.keyframes, "write_keyframes", hangs)
+    monkeypatch.setattr(cutctl.execute.worker, "ANSWER_TIMEOUT_S", 1.0)
+    worker = KeyframeWorker(load_scene_config(), start_method="fork")
+    worker.submit(replay_from_log(_log(), {}), tmp_path / "k.png")
+    with pytest.raises(RenderError, match="did not answer within 1 s"):
+        worker.collect()
+    assert not worker.process.is_alive() and list(tmp_path.iterdir()) == []

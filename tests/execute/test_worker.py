@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import pytest
 
 from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 
@@ -28,3 +33,51 @@ def test_the_child_prepares_niced_and_answers_with_both_wall_times() -> None:
     assert niceness == min(19, os.nice(0) + PREPARATION_NICENESS)
     assert 0.05 <= answer.seconds < 30.0 and answer.ahead_seconds >= 0.0
     assert worker.process.exitcode == 0
+
+
+def _nothing() -> bool:
+    return True
+
+
+def _hang(state: bool, payload: float) -> None:
+    time.sleep(payload)
+
+
+def test_a_child_that_does_not_answer_is_stopped_after_the_timeout() -> None:
+    worker = Worker("test worker", _nothing, _hang, None)
+    worker.submit(60.0)
+    start = time.monotonic()
+    with pytest.raises(TimeoutError, match=r"did not answer within 0\.5 s"):
+        worker.collect(timeout_s=0.5)
+    assert time.monotonic() - start < 20.0
+    assert not worker.process.is_alive()
+    worker.close()  # idempotent after the timeout
+
+
+def test_write_outputs_draws_the_figures_itself_when_their_worker_hangs(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """A figure worker that never answers: one warning line, the figures drawn here
+    (the same files), nothing left running."""
+    import cutctl.report.plots
+    from cutctl.execute import figure_worker, outputs
+    from cutctl.report.plots import PLOT_FILES
+    from tests.report.helpers import synthetic_log
+
+    parent = os.getpid()
+    original = cutctl.report.plots.plot_execution
+
+    def hangs_in_the_child(*args: Any, **kwargs: Any) -> Any:
+        if os.getpid() != parent:
+            time.sleep(60.0)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(cutctl.report.plots, "plot_execution", hangs_in_the_child)
+    monkeypatch.setattr(cutctl.execute.worker, "ANSWER_TIMEOUT_S", 1.0)
+    worker = figure_worker.FigureWorker()
+    result = SimpleNamespace(log=synthetic_log(), report={"status": "ok"})
+    written = outputs.write_outputs(result, tmp_path, figures=worker)  # type: ignore[arg-type]
+    assert [p.name for p in written if p.name in PLOT_FILES] == list(PLOT_FILES)
+    assert all((tmp_path / name).stat().st_size > 10_000 for name in PLOT_FILES)
+    assert "figure worker did not answer" in capsys.readouterr().err
+    assert not worker.process.is_alive()
