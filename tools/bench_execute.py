@@ -24,13 +24,20 @@ load average is printed with it):
    RSS, simulated time, wall time per simulated second, and the log's size
    (the in-memory arrays) in MB per simulated minute.
 
+Before sections 3 and 4 the package's modules under the root are byte-compiled
+(``compileall``, into their ``__pycache__``, as ``pip install`` does and as any
+interpreter does on a first import unless ``PYTHONDONTWRITEBYTECODE`` is set: this
+development machine sets it, so a checkout there recompiled every module in every
+process, ~0.1 s of the whole process). ``--bytecode as-is`` skips that; the line printed
+says how many modules had no up-to-date bytecode.
+
 ``--root DIR`` runs the checkout at DIR instead of the one this file is in (e.g. a
 ``git worktree`` of an older commit, for "before" figures): its package is imported
 and its command line is run from DIR. The code before the execute/robot split (the
 pipeline in ``cutctl.sim.execute``) is supported for that purpose.
 
 Usage: python tools/bench_execute.py [--root DIR] [--repeats 3] [--process-runs 3]
-       [--skip ik,execute,process,scaling]
+       [--skip ik,execute,process,scaling] [--bytecode compiled|as-is]
 """
 
 from __future__ import annotations
@@ -268,6 +275,36 @@ def _process_parts(wall: float, report_path: Path) -> dict[str, float]:
             "(keyframes ahead)": stages.get("keyframes_ahead_s", 0.0)}
 
 
+def _stale_modules(package: Path) -> int:
+    """Modules under ``package`` without up-to-date bytecode (``__pycache__``)."""
+    import importlib.util
+
+    stale = 0
+    for source in package.rglob("*.py"):
+        cached = Path(importlib.util.cache_from_source(str(source)))
+        if not cached.exists() or cached.stat().st_mtime < source.stat().st_mtime:
+            stale += 1
+    return stale
+
+
+def prepare_bytecode(root: Path, mode: str) -> None:
+    """Byte-compile the root's package (``mode == "compiled"``) and say what was there."""
+    import compileall
+
+    package = root / "cutctl"
+    stale = _stale_modules(package)
+    total = sum(1 for _ in package.rglob("*.py"))
+    if mode == "compiled":
+        compileall.compile_dir(str(package), quiet=1)
+        print(f"\nbytecode: {stale} of {total} modules under {package} had none up to date; "
+              f"compiled (as pip install does); PYTHONDONTWRITEBYTECODE="
+              f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '')!r}")
+    else:
+        print(f"\nbytecode as is: {stale} of {total} modules under {package} have none up to "
+              f"date (each process compiles them); PYTHONDONTWRITEBYTECODE="
+              f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '')!r}")
+
+
 def bench_process(root: Path, runs: int, sim_s: float) -> float:
     """Median wall time of the whole ``cutctl execute`` process [s] (one warm-up run)."""
     walls, peaks = [], []
@@ -347,6 +384,9 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3, help="IK and execute runs")
     parser.add_argument("--process-runs", type=int, default=3, help="whole-process runs")
     parser.add_argument("--skip", default="", help=f"comma-separated of {', '.join(SECTIONS)}")
+    parser.add_argument("--bytecode", choices=("compiled", "as-is"), default="compiled",
+                        help="byte-compile the package before the process runs (default) "
+                             "or leave it as it is")
     args = parser.parse_args()
     start_launcher()  # before this process imports and allocates (peak RSS of children)
     root = args.root.resolve()
@@ -361,6 +401,8 @@ def main() -> int:
         bench_ik(api, example, args.repeats)
     if "execute" not in skip:
         bench_execute(api, example, args.repeats)
+    if "process" not in skip or "scaling" not in skip:
+        prepare_bytecode(root, args.bytecode)
     if "process" not in skip:
         timed = api["plan_motion"](api["load_trajectory"](example), api["load_panda_model"](),
                                    None)
