@@ -132,30 +132,32 @@ def minus_sign() -> str:
 # --- artists ---------------------------------------------------------------------------
 
 
-@dataclass
-class Line:
+@dataclass(kw_only=True)
+class Stroke:
+    """How a line is drawn: colour, width [pt], style (:data:`LINE_STYLES`), opacity and
+    its legend label (None: not in the legend)."""
+
+    colour: Colour
+    width_pt: float
+    style: str
+    alpha: float
+    label: str | None
+
+
+@dataclass(kw_only=True)
+class Line(Stroke):
     """A polyline in data coordinates (NaN breaks it)."""
 
     x: NDArray[np.float64]
     y: NDArray[np.float64]
-    colour: Colour
-    width_pt: float
-    style: str
-    alpha: float
-    label: str | None
 
 
-@dataclass
-class ReferenceLine:
+@dataclass(kw_only=True)
+class ReferenceLine(Stroke):
     """A horizontal (``axis="y"``) or vertical (``axis="x"``) line across the axes."""
 
     axis: str
     value: float
-    colour: Colour
-    width_pt: float
-    style: str
-    alpha: float
-    label: str | None
 
 
 @dataclass
@@ -208,9 +210,9 @@ class Axes:
         if color is None:
             color = TAB10[self._cycle % len(TAB10)]
             self._cycle += 1
-        line = Line(np.asarray(x, dtype=np.float64).ravel(),
-                    np.asarray(y, dtype=np.float64).ravel(), to_rgb(color), float(lw), style,
-                    float(alpha), label)
+        line = Line(x=np.asarray(x, dtype=np.float64).ravel(),
+                    y=np.asarray(y, dtype=np.float64).ravel(), colour=to_rgb(color),
+                    width_pt=float(lw), style=style, alpha=float(alpha), label=label)
         if line.x.shape != line.y.shape:
             raise ValueError(f"x and y differ in length: {line.x.shape} and {line.y.shape}")
         self.lines.append(line)
@@ -236,8 +238,8 @@ class Axes:
                    alpha: float, label: str | None) -> ReferenceLine:
         if ls not in LINE_STYLES:
             raise ValueError(f"unknown line style {ls!r}")
-        line = ReferenceLine(axis, float(value), to_rgb(color), float(lw), ls, float(alpha),
-                             label)
+        line = ReferenceLine(axis=axis, value=float(value), colour=to_rgb(color),
+                             width_pt=float(lw), style=ls, alpha=float(alpha), label=label)
         self.references.append(line)
         self.artists.append(line)
         return line
