@@ -169,10 +169,13 @@ def test_a_step_after_a_bound_trajectory_continues_it(panda: PandaModel) -> None
                                    rtol=0, atol=STEP_TOLERANCE)
     q_out = np.zeros((2, 7))
     compiled.reset(q0, targets[0])
+    python.reset(q0, targets[0])
     advance = compiled.trajectory_stepper(*[c[:2] for c in columns], q_out, DT)
     assert advance is not None
-    advance()
-    np.testing.assert_allclose(q_out[1], compiled.q, rtol=0, atol=0)
+    advance()  # the row it writes is the Python step to the same target
+    np.testing.assert_allclose(q_out[1], python.step(targets[1], DT), rtol=0,
+                               atol=STEP_TOLERANCE)
+    np.testing.assert_array_equal(q_out[1], compiled.q)  # and its own state
     with pytest.raises(InputError, match="no target row left"):
         advance()
 

@@ -55,7 +55,7 @@ def reference_step(panda: PandaModel, settings: IKSettings, q: np.ndarray,
                                       IKSettings(lm_damping=5.0, damping=1e-6),
                                       IKSettings(posture_cost=0.0, damping=1e-5)])
 @pytest.mark.parametrize("reach", [1e-4, 0.05])
-@pytest.mark.parametrize("kernel", [None, False])  # the default (the C step) and Python's
+@pytest.mark.parametrize("kernel", [True, False])  # the C step and Python's
 def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
                                       reach: float, kernel: bool | None) -> None:
     """Random configurations around home, targets and twists: 0.1 mm / 0.1 mrad reaches
@@ -64,7 +64,7 @@ def test_step_is_the_box_qp_minimiser(panda: PandaModel, settings: IKSettings,
     rng = np.random.default_rng(7)
     dt = 1e-3
     backend = PinocchioQPBackend(panda, settings, kernel=kernel)
-    assert backend.kernel == ("python" if kernel is False else "c")
+    assert backend.kernel == ("c" if kernel else "python")
     fallbacks_before = backend.fallbacks
     for _ in range(20):
         # Well-conditioned and clear of the limits; the posture task then asks for a
