@@ -174,6 +174,13 @@ def _mujoco_functions() -> tuple[int, ...]:
 
 
 @lru_cache(maxsize=1)
+def minimal_pass_suffices(control_model: mujoco.MjModel) -> bool:
+    """Whether the controller's minimal pass computes all that mj_step1 would for the law
+    (M and the bias forces): it skips the tendon, flex and actuator-length stages, so a
+    model with tendons or flexes takes mj_step1."""
+    return control_model.ntendon == 0 and getattr(control_model, "nflex", 0) == 0
+
+
 def _control_functions() -> tuple[int, ...] | None:
     """Addresses of :data:`_MJ_CONTROL_FUNCTIONS` (None if the library lacks one)."""
     return _addresses(_MJ_CONTROL_FUNCTIONS)
@@ -337,7 +344,8 @@ def run(*, model: mujoco.MjModel, data: mujoco.MjData, control_model: mujoco.MjM
     s = _Loop()
     (s.step1, s.step2, s.get_state, s.set_state, s.object_velocity, s.mul_m, s.apply_ft,
      s.mat2quat) = _mujoco_functions()
-    control = _control_functions() if MINIMAL_CONTROL else None
+    control = (_control_functions()
+               if MINIMAL_CONTROL and minimal_pass_suffices(control_model) else None)
     if control is not None:
         s.kinematics, s.com_pos, s.make_m, s.com_vel, s.passive, s.rne = control
     s.minimal_control = int(control is not None)

@@ -24,7 +24,7 @@ from cutctl.robot.execution import ExecutionRecord, JointReference
 from cutctl.robot.scene import build_scene
 from cutctl.sim import fastloop
 from cutctl.sim.executor import realism_profile
-from cutctl.sim.loop import simulate
+from cutctl.sim.loop import plant_for, simulate
 from cutctl.sim.tissue.config import load_tissue_model
 from cutctl.sim.tissue.cutting import CuttingModel
 from cutctl.sim.tissue.drive import excision
@@ -192,6 +192,8 @@ def test_the_controllers_minimal_pass_is_mj_step1s_values(scene, reference,  # t
     composite inertia, M, velocities, passive and bias forces: mj_step1's functions, in its
     order) gives bit for bit what mj_step1 on that model gives."""
     assert fastloop._control_functions() is not None
+    plant = plant_for(scene, realism_profile("lab"))
+    assert plant.separate and fastloop.minimal_pass_suffices(plant.controller_model)
     runs = []
     for minimal in (False, True):
         monkeypatch.setattr(fastloop, "MINIMAL_CONTROL", minimal)
