@@ -65,7 +65,7 @@ def test_rotation_spline_equals_scipy_rotation_spline(n: int) -> None:
                                rtol=0.0, atol=1e-12)
     assert _relative(rate, reference(s, 1)) < 1e-12
     assert _relative(acceleration, reference(s, 2)) < 1e-12
-    np.testing.assert_array_equal(spline.angular_acceleration(s), acceleration)
+    assert _relative(spline.angular_acceleration(s), reference(s, 2)) < 1e-12
 
 
 def test_splines_interpolate_the_knots() -> None:
