@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -134,3 +135,28 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+_CHUNK = 1 << 20  # [bytes] read per hash update
+
+
+def file_sha256(path: str | os.PathLike[str], what: str = "file") -> str:
+    """Hex SHA-256 of a file's bytes.
+
+    Raises:
+        InputError: The file cannot be read (naming ``what`` and the path).
+    """
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as handle:
+            while chunk := handle.read(_CHUNK):
+                digest.update(chunk)
+    except OSError as exc:
+        raise InputError(f"{what} {path}: cannot be read ({exc.strerror or exc})") from exc
+    return digest.hexdigest()
+
+
+def json_sha256(document: Any) -> str:
+    """Hex SHA-256 of a JSON document in canonical form (sorted keys, no spaces)."""
+    text = json.dumps(document, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from cutctl.files import save_text_atomic
+from cutctl.files import file_sha256, json_sha256, save_text_atomic
 from cutctl.forces.hmm import HmmFit
 
 CACHE_FORMAT = 1  # bump when the entry's layout changes
@@ -70,16 +70,11 @@ def code_digest() -> str:
     return digest.hexdigest()
 
 
-def file_digest(path: str | os.PathLike[str]) -> str:
-    """SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def entry_key(data_path: str | os.PathLike[str], settings: dict[str, Any]) -> str:
     """The key of the reference computed from ``data_path`` with ``settings`` (JSON-able)."""
-    document = {"format": CACHE_FORMAT, "data_sha256": file_digest(data_path),
+    document = {"format": CACHE_FORMAT, "data_sha256": file_sha256(data_path, "human data"),
                 "settings": settings, "code_sha256": code_digest()}
-    return hashlib.sha256(json.dumps(document, sort_keys=True).encode()).hexdigest()
+    return json_sha256(document)
 
 
 def _fit_to_json(fit: HmmFit) -> dict[str, Any]:

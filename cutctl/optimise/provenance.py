@@ -26,37 +26,18 @@ header also records, as hex SHA-256 digests (:func:`input_digests`):
 from __future__ import annotations
 
 import hashlib
-import json
-import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cutctl.errors import InputError
+from cutctl.files import file_sha256, json_sha256
 
 if TYPE_CHECKING:
     from cutctl.optimise.trial import TrialSettings
 
 NOMINAL_KEYS = ("t", "position", "quaternion")
-_CHUNK = 1 << 20  # [bytes] read per update
-
-
-def file_sha256(path: str | os.PathLike[str], what: str = "file") -> str:
-    """Hex SHA-256 of a file's bytes.
-
-    Raises:
-        InputError: The file cannot be read (naming ``what`` and the path).
-    """
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as handle:
-            while chunk := handle.read(_CHUNK):
-                digest.update(chunk)
-    except OSError as exc:
-        raise InputError(f"{what} {path}: cannot be read ({exc.strerror or exc})") from exc
-    return digest.hexdigest()
 
 
 def arrays_sha256(arrays: Mapping[str, np.ndarray]) -> str:
@@ -67,12 +48,6 @@ def arrays_sha256(arrays: Mapping[str, np.ndarray]) -> str:
         digest.update(f"{key}|{array.dtype.str}|{array.shape}|".encode())
         digest.update(array.tobytes())
     return digest.hexdigest()
-
-
-def json_sha256(document: Any) -> str:
-    """Hex SHA-256 of a JSON document in canonical form (sorted keys, no spaces)."""
-    text = json.dumps(document, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def input_digests(settings: TrialSettings) -> dict[str, str]:
