@@ -115,7 +115,8 @@ def console_main() -> None:
     more. So: do what finalisation does first (``threading._shutdown``: the threading
     exit hooks, e.g. concurrent.futures', and the join of non-daemon threads), run the
     exit handlers (``atexit``: logging, multiprocessing, Ray, ...), flush stdout and
-    stderr, then end the process with the exit code. Ctrl-C meanwhile exits 130.
+    stderr and the C library's stdio buffers, then end the process with the exit code.
+    Ctrl-C meanwhile exits 130.
     """
     import atexit
     import os
@@ -123,16 +124,13 @@ def console_main() -> None:
 
     code = main()
     try:
-        shutdown = getattr(threading, "_shutdown", None)
-        if shutdown is not None:
-            shutdown()
-        else:  # not CPython: join the non-daemon threads ourselves
-            for thread in threading.enumerate():
-                if thread is not threading.main_thread() and not thread.daemon:
-                    thread.join()
+        threading._shutdown()  # type: ignore[attr-defined]  # (CPython: MuJoCo, the C loop)
         atexit._run_exitfuncs()
         sys.stdout.flush()
         sys.stderr.flush()
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)  # C stdio too (MuJoCo's, libfranka's messages)
     except KeyboardInterrupt:
         sys.exit(130)
     except BaseException:  # a normal exit reports it: fall back to one
