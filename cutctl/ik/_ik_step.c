@@ -33,8 +33,6 @@
 #include <float.h>
 
 #define NV 7
-#define CLEARANCE_TOLERANCE 1e-12 /* pinocchio_qp._CLEARANCE_TOLERANCE [rad] */
-#define ROUNDING_ALLOWANCE 1e-15  /* pinocchio_qp._ROUNDING_ALLOWANCE [rad] */
 #define PI_VALUE 3.141592653589793238462643383279502884
 
 typedef struct {
@@ -75,10 +73,10 @@ typedef struct {
     double *hessian;        /* (7, 7) H, written when the QP is needed */
     double *gradient;       /* (7,) -rhs/dt, idem */
     double *lower, *upper;  /* (7,) the box / dt [rad/s], idem */
-    double *error;          /* (6,) e of the step [m, rad] */
     double clearance;       /* lower bound of the distance to the band [rad], < 0 unknown */
-    double mu;              /* lm |C delta|^2 of the step */
-    int64_t info;           /* 0, or the order of the leading minor that is not positive */
+    /* pinocchio_qp's constants, set by the caller: the clearance above which the step's
+     * length alone decides [rad], and the rounding allowed per accepted step [rad] */
+    double clearance_tolerance, rounding_allowance;
 } IKStep;
 
 /* Pinocchio's log3 of a row-major rotation matrix r: out = theta u [rad]. */
@@ -211,7 +209,7 @@ int ik_step(IKStep *s) {
     const double *v_cur = s->target_linear + 3 * cur, *w_cur = s->target_angular + 3 * cur;
     const double *v_nxt = s->target_linear + 3 * nxt, *w_nxt = s->target_angular + 3 * nxt;
     const double *p = s->position, *rot = s->rotation; /* rot[i + 3 j] = R_k(i, j) */
-    double *e = s->error;
+    double e[6]; /* the pose error of the step [m, rad] */
     double *q = s->q;
     if (s->pose_position_out != NULL) { /* the blade pose of q (bound trajectory) */
         memcpy(s->pose_position_out + 3 * cur, p, 3 * sizeof(double));
@@ -247,8 +245,7 @@ int ik_step(IKStep *s) {
     }
     double mu = 0.0;
     for (int k = 0; k < 6; ++k) mu += delta[k] * delta[k];
-    if (s->lm != 1.0) mu *= s->lm;
-    s->mu = mu;
+    mu *= s->lm;
     /* H = (C J)^T C J + r^2 I + mu I, rhs = (C J)^T C delta + r posture */
     const double r = s->diagonal_root;
     double h[NV * NV], rhs[NV], factor[NV * NV];
@@ -267,13 +264,12 @@ int ik_step(IKStep *s) {
     }
     double *dq = s->step;
     const int info = cholesky_solve(h, factor, rhs, dq);
-    s->info = info;
     if (info == 0) {
         double length2 = 0.0;
         for (int i = 0; i < NV; ++i) length2 += dq[i] * dq[i];
-        int inside = s->clearance > CLEARANCE_TOLERANCE && length2 <= s->step_bound2;
+        int inside = s->clearance > s->clearance_tolerance && length2 <= s->step_bound2;
         if (inside) {
-            s->clearance -= sqrt(length2) + ROUNDING_ALLOWANCE;
+            s->clearance -= sqrt(length2) + s->rounding_allowance;
         } else { /* the exact slacks: dq - l, dq + m, u - dq, m - dq >= 0 */
             const double g = s->limit_gain;
             inside = 1;

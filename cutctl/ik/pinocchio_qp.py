@@ -104,11 +104,9 @@ _log3 = pin.log3
 _subtract = np.subtract
 _multiply = np.multiply
 _sqrt = math.sqrt
-# The clearance bound (see PinocchioQPBackend.step) must exceed this [rad] for the box to
-# be taken as ±m without the exact check; each accepted step lowers it by ‖Δq‖ (≥ its
-# largest |Δq_i|) plus this allowance for the rounding of q + Δq [rad].
-_CLEARANCE_TOLERANCE = 1e-12
-_ROUNDING_ALLOWANCE = 1e-15
+# The clearance bound's constants, one definition for both steps (step_kernel's).
+_CLEARANCE_TOLERANCE = step_kernel.CLEARANCE_TOLERANCE
+_ROUNDING_ALLOWANCE = step_kernel.ROUNDING_ALLOWANCE
 
 
 class _OsqpBoxQP:

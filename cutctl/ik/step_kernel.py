@@ -40,6 +40,14 @@ _i64 = ctypes.c_int64
 _f64 = ctypes.c_double
 
 
+# The clearance bound (see PinocchioQPBackend.step) must exceed this [rad] for the box to
+# be taken as ±m without the exact check; each accepted step lowers it by ‖Δq‖ (≥ its
+# largest |Δq_i|) plus this allowance for the rounding of q + Δq [rad]. The Python step
+# and the compiled one (set in its struct) both use these.
+CLEARANCE_TOLERANCE = 1e-12
+ROUNDING_ALLOWANCE = 1e-15
+
+
 class IKStepStruct(ctypes.Structure):
     """Mirror of ``IKStep`` in ``_ik_step.c`` (same fields, same order)."""
 
@@ -55,8 +63,8 @@ class IKStepStruct(ctypes.Structure):
         ("rows", _i64), ("index", _i64), ("rolling", _i64),
         *[(name, _p) for name in ("target_buffers", "q_out", "pose_position_out",
                                   "pose_rotation_out", "q", "step", "hessian", "gradient",
-                                  "lower", "upper", "error")],
-        ("clearance", _f64), ("mu", _f64), ("info", _i64),
+                                  "lower", "upper")],
+        ("clearance", _f64), ("clearance_tolerance", _f64), ("rounding_allowance", _f64),
     ]
 
 
@@ -124,7 +132,6 @@ class StepKernel:
         jacobian: (6, 7) buffer the caller copies Pinocchio's Jacobian into each tick.
         hessian, gradient, lower, upper: The box QP when :meth:`call` returns 1
             (H, −rhs/dt, the box / dt [rad/s]).
-        error: (6,) the pose error of the last tick [m, rad].
         struct: The C structure; ``call`` passes it by reference.
         call: ``call()`` runs one tick: 0 = q moved, 1 = the box QP is left to the
             caller (q unchanged), -1 = no target row left.
@@ -146,7 +153,6 @@ class StepKernel:
         self.gradient = np.zeros(_NV)
         self.lower = np.zeros(_NV)
         self.upper = np.zeros(_NV)
-        self.error = np.zeros(6)
         # Two-row target buffers: position (2, 3), rotation (2, 3, 3), linear, angular.
         self._buffers = np.zeros(36)
         self.positions = self._buffers[0:6].reshape(2, 3)
@@ -160,10 +166,11 @@ class StepKernel:
         s.position = int(position.ctypes.data)
         s.rotation = int(rotation.ctypes.data)
         s.target_buffers = _address(self._buffers)
-        for name in ("q", "step", "hessian", "gradient", "lower", "upper", "error"):
+        for name in ("q", "step", "hessian", "gradient", "lower", "upper"):
             setattr(s, name, _address(getattr(self, f"_{name}" if name in ("q", "step")
                                               else name)))
         s.clearance = -1.0
+        s.clearance_tolerance, s.rounding_allowance = CLEARANCE_TOLERANCE, ROUNDING_ALLOWANCE
         self.struct = s
         self._use_buffers()
         # call() = ik_step(&struct): a partial of the CDLL function and its prebuilt byref.
@@ -205,6 +212,7 @@ class StepKernel:
         s.band_low[:] = [float(v) for v in band_low]
         s.band_high[:] = [float(v) for v in band_high]
         s.clearance = -1.0
+        s.clearance_tolerance, s.rounding_allowance = CLEARANCE_TOLERANCE, ROUNDING_ALLOWANCE
 
     def reset(self, position: FloatArray, rotation: FloatArray, linear: FloatArray,
               angular: FloatArray) -> None:
@@ -273,8 +281,3 @@ class StepKernel:
     def last_row(self) -> int:
         """The target row the last tick reached (bound trajectory)."""
         return int(self.struct.index) - 1
-
-    @property
-    def mu(self) -> float:
-        """μ of the last tick."""
-        return float(self.struct.mu)
