@@ -75,7 +75,8 @@ def test_ideal_reproduces_the_pre_change_loop(scene) -> None:  # type: ignore[no
     np.testing.assert_allclose(record.force, old["force"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(record.torque, old["torque"], rtol=0, atol=1e-10)
     np.testing.assert_array_equal(record.in_tissue, old["in_tissue"])
-    np.testing.assert_array_equal(record.tau_initial, old["tau_initial"])
+    # The gravity torque of the settled start pose, computed on another machine: as tau.
+    np.testing.assert_allclose(record.tau_initial, old["tau_initial"], rtol=0, atol=1e-8)
     assert record.report["realism"]["name"] == "ideal"
 
 

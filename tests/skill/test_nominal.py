@@ -199,7 +199,9 @@ def test_generic_annotation_agrees_with_exact_one() -> None:
 
 def test_shipped_file_is_the_nominal() -> None:
     shipped = load_trajectory(TRAJECTORIES_DIR / "nominal.npz")
-    assert np.array_equal(shipped.t, T)
+    # The file was made on another machine: k / rate is correctly rounded everywhere, but
+    # the tests compare floats across machines within a tolerance (1e-12 s << the 1 ms step).
+    np.testing.assert_allclose(shipped.t, T, rtol=0, atol=1e-12)
     assert np.allclose(shipped.position, POS, atol=1e-15)
     assert np.allclose(shipped.quaternion, PATH.trajectory.quaternion, atol=1e-15)
 

@@ -97,3 +97,23 @@ def random_smooth_motion(seed: int, dt: float = 0.001, n: int = 600) -> BladeMot
         rotvec[:, axis] = amp * np.sin(2 * np.pi * freq * t + phase)
     rotvec[:, 1] += rng.uniform(-1.0, 0.2)  # around the nominal -40 deg pitch
     return motion_from_poses(t, position, Rotation.from_rotvec(rotvec).as_matrix())
+
+
+def ideal_excision_wrench(config: TissueConfig) -> dict[str, np.ndarray]:
+    """The ideal (homogeneous) phantom's wrench on the nominal excision with 3 Hz sawing.
+
+    The cutting model of ``config`` built as ``--realism ideal`` builds it (no toughness
+    field; the seed is then unused), driven at 1 kHz along
+    :func:`cutctl.sim.tissue.drive.excision` with :class:`Sawing` at 3 Hz (the other
+    sawing values the defaults).
+
+    Returns:
+        ``force`` [N] and ``torque`` [N·m], (N, 3) each, blade frame.
+    """
+    from cutctl.sim.tissue.config import build_tissue_model
+    from cutctl.sim.tissue.drive import Sawing, drive, excision
+
+    model = build_tissue_model("cutting", config, heterogeneous=False, seed=7)
+    assert isinstance(model, CuttingModel) and model.toughness_field is None
+    result = drive(model, excision(sawing=Sawing(frequency=3.0)))
+    return {"force": result.force, "torque": result.torque}

@@ -1,10 +1,9 @@
 """The lab phantom: the seeded toughness field, the stick–slip crack advance, and that the
-ideal phantom is still today's model bit for bit."""
+ideal phantom is still today's model (stored arrays, within a stated tolerance)."""
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 
 import numpy as np
 import pytest
@@ -16,17 +15,14 @@ from cutctl.sim.tissue.config import TissueConfig, build_tissue_model
 from cutctl.sim.tissue.cutting import CuttingModel
 from cutctl.sim.tissue.drive import Sawing, drive, excision
 from cutctl.sim.tissue.heterogeneity import HeterogeneityParameters, ToughnessField
+from tests.data.make_references import load_reference, thinned
 from tests.tissue.helpers import (
     drive_with_storage,
     energy_defect,
+    ideal_excision_wrench,
     random_smooth_motion,
     steady_motion,
 )
-
-# Today's (pre-heterogeneity) model on the nominal excision with 3 Hz sawing, 1 kHz:
-# SHA-256 of the force then torque arrays, computed with the model as committed before
-# the lab phantom was added (commit ac5a70b).
-IDEAL_EXCISION_SHA256 = "fd9c4ca3c275a1450d19b3dc87ef76d102449a5d5fb0a84c23b992e00d37bc41"
 
 
 def lab_model(config: TissueConfig, seed: int = 0, **changes: float) -> CuttingModel:
@@ -41,47 +37,30 @@ def make_field(config: TissueConfig, seed: int, **changes: float) -> ToughnessFi
                           config.phantom.width, seed)
 
 
-def _scipy_euler_to_matrix(roll, pitch, yaw):  # type: ignore[no-untyped-def]
-    """cutctl.spatial.euler_to_matrix as it was when the digest was taken (scipy's)."""
-    from scipy.spatial.transform import Rotation
+def test_ideal_phantom_is_todays_model(config: TissueConfig) -> None:
+    """The ideal phantom's wrench on the nominal excision (3 Hz sawing) is still the
+    stored one, tests/data/ideal_excision.npz, made by
+    ``python -m tests.data.make_references ideal_excision`` from today's code (when it was
+    made, equal to the pre-heterogeneity model of commit ac5a70b bit for bit with that
+    commit's scipy-made blade axes, and to 1e-14 N with cutctl.spatial's).
 
-    r, p, y = np.broadcast_arrays(np.asarray(roll, float), np.asarray(pitch, float),
-                                  np.asarray(yaw, float))
-    return Rotation.from_euler("xyz", np.stack([r, p, y], axis=-1)).as_matrix()
-
-
-def _scipy_rotations(matrices):  # type: ignore[no-untyped-def]
-    """Stands in for the drive's matrix_to_quaternion: scipy's Rotation, as the drive
-    held its blade axes when the digest was taken."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(matrices)
-
-
-def _scipy_relative_rotvec(start, end):  # type: ignore[no-untyped-def]
-    """cutctl.spatial.relative_rotvec (space frame) as scipy gave it then, end * start⁻¹
-    as a rotation vector, of two :func:`_scipy_rotations` (now equal to ~3e-16 rel.)."""
-    return (end * start.inv()).as_rotvec()
-
-
-def test_ideal_phantom_is_todays_model_bit_for_bit(config: TissueConfig,
-                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    # The ideal phantom keeps today's toughness (cutting.fracture_toughness); the lab
-    # phantom's calibrated mean is heterogeneity.mean_toughness. The drive's blade axes
-    # and angular velocities are made as they were then (scipy's Euler angles and
-    # rotation vectors; cutctl.spatial's own formulas now differ in the last bit), so
-    # that the digest tests the model, not its input.
-    import cutctl.sim.tissue.drive as drive_module
-
-    monkeypatch.setattr(drive_module, "euler_to_matrix", _scipy_euler_to_matrix)
-    monkeypatch.setattr(drive_module, "matrix_to_quaternion", _scipy_rotations)
-    monkeypatch.setattr(drive_module, "relative_rotvec", _scipy_relative_rotvec)
-    model = build_tissue_model("cutting", config, heterogeneous=False, seed=7)
-    assert isinstance(model, CuttingModel) and model.toughness_field is None
-    result = drive(model, excision(sawing=Sawing(frequency=3.0)))
-    digest = hashlib.sha256(np.ascontiguousarray(result.force).tobytes()
-                            + np.ascontiguousarray(result.torque).tobytes()).hexdigest()
-    assert digest == IDEAL_EXCISION_SHA256
+    Tolerance: 1e-10 of each array's peak (3.5 N, 0.011 N·m), absolute. Across machines
+    only rounding differs (libm's last bit, numpy's SIMD reductions): feeding the model
+    inputs that differ in the last bit (cutctl.spatial's rotation formulas against
+    scipy's, ~3e-16 relative) moves the force by 1e-14 N and the torque by 3e-17 N·m,
+    ~3e-15 of the peaks, with no growth along the 10.8 s run. 1e-10 leaves four orders of
+    margin over that and is far below any change of the model: the fracture toughness
+    changed by 1 ppm moves force and torque by 8e-7 of their peaks.
+    """
+    stored, stride = load_reference("ideal_excision")
+    today = thinned(ideal_excision_wrench(config), stride)
+    assert today.keys() == stored.keys() == {"force", "torque"}
+    for key, reference in stored.items():
+        assert today[key].shape == reference.shape
+        peak = float(np.max(np.abs(reference)))
+        assert peak > 0.0
+        np.testing.assert_allclose(today[key], reference, rtol=0.0, atol=1e-10 * peak,
+                                   err_msg=key)
 
 
 def test_lab_without_spread_or_stick_slip_is_the_ideal_model(config: TissueConfig) -> None:

@@ -1,0 +1,1 @@
+"""Reference arrays of the tests (``*.npz``) and the script that makes them."""
