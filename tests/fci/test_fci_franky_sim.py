@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pylibfranka
 import pytest
 
 from cutctl.cli import main
@@ -29,6 +28,9 @@ from cutctl.spatial import quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
 
 from .conftest import short_trajectory, start_franky_sim
+
+# No pylibfranka wheel for CPython 3.13 (the dev extra leaves it out there).
+pylibfranka = pytest.importorskip("pylibfranka")
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "trajectories" / "example.npz"
 ROBOT_FLAGS = ("--robot-model", "fr3", "--no-realtime", "--yes", "--no-plots", "--quiet")

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import pylibfranka
 import pytest
 
 from cutctl.cli import main
@@ -33,6 +32,9 @@ from cutctl.robot.limits import PANDA_JOINT_LIMITS as PANDA
 from cutctl.robot.panda import load_panda_model
 
 from .conftest import short_trajectory
+
+# No pylibfranka wheel for CPython 3.13 (the dev extra leaves it out there).
+pylibfranka = pytest.importorskip("pylibfranka")
 
 
 class _NoTerminal(io.StringIO):
