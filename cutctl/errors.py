@@ -12,8 +12,10 @@ class CutctlError(Exception):
     """Base class of every error raised on purpose by cutctl."""
 
 
-class InputError(CutctlError):
-    """Bad input or usage: a file, key, value or argument is wrong (exit code 2)."""
+class InputError(CutctlError, ValueError):
+    """Bad input or usage: a file, key, value or argument is wrong (exit code 2).
+
+    A ``ValueError`` too, so that API callers can catch it as one."""
 
 
 class TrajectoryFileError(InputError):
@@ -52,6 +54,19 @@ class UnreachableError(ExecutionRefused):
 
 class LimitViolation(ExecutionRefused):
     """A joint or Cartesian limit would be exceeded."""
+
+
+class RunFailed(ExecutionRefused):
+    """``raise_for_status()`` of a failed check or run (:mod:`cutctl.api`).
+
+    Attributes:
+        report: The run's report.json content.
+    """
+
+    def __init__(self, reason: str, details: dict | None = None,
+                 report: dict | None = None) -> None:
+        super().__init__(reason, details)
+        self.report = report or {}
 
 
 class SolverError(CutctlError):

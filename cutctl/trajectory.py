@@ -60,6 +60,10 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.t.shape[0])
 
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write it as a traj.npz (:func:`save_trajectory`: atomic)."""
+        save_trajectory(path, self)
+
 
 def validate_arrays(t: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
                     source: str) -> None:

@@ -4,8 +4,8 @@ Everything ``execute`` does before motion: the plan (ruckig timing and the depth
 checks), the differential IK, the IK tolerance, the reach margins and the Franka
 limits (the Panda's, or the FR3's with ``--robot-model fr3``) of the joint reference,
 exactly as
-:func:`cutctl.execute.pipeline.execute_trajectory` makes them (it runs it with
-``dry_run=True``), without simulating or moving anything. It writes report.json with
+``execute`` makes them (:func:`cutctl.execute.pipeline.run_checks`, through
+:func:`cutctl.api.check`), without simulating or moving anything. It writes report.json with
 the sections ``execute`` writes up to that point (``plan``, ``ik``, ``limits``,
 ``margins``, ``scene``, and ``diagnosis`` when refused) and the same exit codes: 0 the
 trajectory passes every check, 2 bad input, 3 refused. A refusal also writes the IK
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -152,41 +151,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def run_check(args: argparse.Namespace) -> int:
-    """Handler of ``cutctl check``; returns the exit code (0 ok, 3 refused)."""
-    start = time.perf_counter()
-    from cutctl.trajectory import load_trajectory
+    """Handler of ``cutctl check``: :func:`cutctl.api.check` with the flags; prints the
+    summary and returns the exit code (0 ok, 3 refused)."""
+    from cutctl.api import check
 
-    trajectory = load_trajectory(args.trajectory)
-    planning = planning_options(args)
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out}: exists and is not a directory")
-    panda = load_placed_panda(args.scene)  # a dry run needs no MuJoCo (mink builds a scene)
-
-    from cutctl.execute.outputs import write_outputs
-    from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult, execute_trajectory
-    from cutctl.files import save_json_atomic
-    from cutctl.report.summary import summarise_execution
-
-    options = ExecuteOptions(**planning, robot_model=args.robot_model)
-    result = execute_trajectory(trajectory, options, panda=panda, placement=panda.scene,
-                                dry_run=True)
-    result.report["trajectory"]["path"] = str(args.trajectory)
-    result.report["check"] = {"dry_run": True, "simulated": False}
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        outputs_start = time.perf_counter()
-        if result.ok and not args.plots:
-            log_free = ExecutionResult(result.ok, result.report, {}, result.timed)
-            write_outputs(log_free, args.out, plots=False)
-        else:
-            write_outputs(result, args.out, plots=not args.no_plots)
-        timing = result.report.setdefault("timing", {})
-        timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - outputs_start
-        timing["command_wall_s"] = time.perf_counter() - start
-        save_json_atomic(args.out / "report.json", result.report)
-    except OSError as exc:
-        raise InputError(f"--out {args.out}: cannot write there ({exc.strerror})") from exc
+    result = check(args.trajectory, robot_model=args.robot_model, scene=args.scene,
+                   out=args.out, plots=not args.no_plots, always_log=args.plots,
+                   **planning_options(args))
     if not args.quiet:
+        from cutctl.report.summary import summarise_execution
+
         print(summarise_execution(result.report))
         extra = margins_summary(result.report)
         if extra:

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from cutctl.errors import RenderError, WorkerDied
 from cutctl.files import remove_temporaries, save_json_atomic, save_npz_atomic
@@ -23,6 +26,14 @@ IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
 # reach_margin [m], joint_limit_margin [rad].
 MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
+
+
+def log_arrays(log: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """What log.npz holds of a result's log: ``LOG_KEYS`` and the margins, in that
+    order (none without an IK: a run refused before it writes no log)."""
+    if "q_ref" not in log:
+        return {}
+    return {k: log[k] for k in (*LOG_KEYS, *MARGIN_LOG_KEYS) if k in log}
 
 
 def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
@@ -98,9 +109,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                 from cutctl.report.plots import PLOT_STRIDE
 
                 figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
-            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
-            save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
-                                                  if k in result.log})
+            save_npz_atomic(out_dir / "log.npz", log_arrays(result.log))
             written.append(out_dir / "log.npz")
             if plots and keyframes is not None:  # after the log: it is kept whatever fails
                 from cutctl.render.replay import replay_from_log

@@ -222,7 +222,7 @@ def search_placement(trajectory: Trajectory, panda: PandaModel, base: SceneConfi
         search: Region, yaw range and grid.
         options: Execution options of the full check (default: the defaults).
     """
-    from cutctl.execute.pipeline import execute_trajectory
+    from cutctl.execute.pipeline import check_trajectory
 
     search = search or PlacementSearch()
     start = time.perf_counter()
@@ -240,8 +240,7 @@ def search_placement(trajectory: Trajectory, panda: PandaModel, base: SceneConfi
     for candidate in screened[:search.max_checks]:
         assert candidate.config is not None
         placed = panda.with_scene(candidate.config)
-        result = execute_trajectory(trajectory, options, panda=placed,
-                                    placement=candidate.config, dry_run=True)
+        result = check_trajectory(trajectory, options, panda=placed)
         candidate.margins = result.report.get("margins", {})
         candidate.accepted = result.ok
         if result.ok:

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from cutctl.cli import main
-from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
+from cutctl.execute.pipeline import ExecuteOptions, check_trajectory, execute_trajectory
 from cutctl.robot.config import load_scene_config
 from cutctl.robot.limits import PANDA_JOINT_LIMITS as LIMITS
+from cutctl.robot.panda import load_panda_model
 from cutctl.robot.reach import load_panda_in_scene
 from cutctl.robot.scene import build_scene
 from cutctl.skill.nominal import nominal_excision
@@ -195,7 +196,7 @@ def test_place_parses_negative_ranges() -> None:
 
 
 def test_a_dry_run_given_the_placement_equals_one_given_its_scene(tmp_path: Path) -> None:
-    """execute_trajectory(placement=...) (no MuJoCo scene: what ``check`` does) plans,
+    """check_trajectory(panda placed on a config) (no MuJoCo scene: what ``check`` does) plans,
     solves and checks exactly as with the scene of that placement, for a turned phantom
     whose file gives no home (solved by both, and reported as solved)."""
     config = load_scene_config(_scene_file(tmp_path / "turned.toml", "[0.5, 0.05, 0.25]",
@@ -204,8 +205,8 @@ def test_a_dry_run_given_the_placement_equals_one_given_its_scene(tmp_path: Path
     with np.load(EXAMPLE) as archive:  # the first 2 s: approach, descent, into the cut
         example = Trajectory(t=archive["t"][:201], position=archive["position"][:201],
                              quaternion=archive["quaternion"][:201], rho=None, seed=None)
-    by_placement = execute_trajectory(example, ExecuteOptions(), placement=config,
-                                      dry_run=True)
+    by_placement = check_trajectory(example, ExecuteOptions(),
+                                    panda=load_panda_model().with_scene(config))
     by_scene = execute_trajectory(example, ExecuteOptions(), scene=build_scene(config=config),
                                   dry_run=True)
     assert by_placement.ok and by_scene.ok
