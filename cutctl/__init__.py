@@ -77,6 +77,8 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module 'cutctl' has no attribute {name!r}")
     import importlib
 
+    if name == "execute":  # the package cutctl.execute, callable (its docstring says why)
+        return importlib.import_module("cutctl.execute")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value  # once: later accesses skip this function
     return value

@@ -49,7 +49,8 @@ if TYPE_CHECKING:
     from cutctl.execute.executor import Executor
     from cutctl.execute.pipeline import ExecuteOptions, ExecutionResult
     from cutctl.forces.features import FeatureResult
-    from cutctl.optimise.bo import BOResult
+    from cutctl.forces.settings import ForceModelSettings
+    from cutctl.optimise.bo import BOResult, BOSettings
     from cutctl.optimise.journal import JournalRecord
     from cutctl.robot.panda import PandaModel
 
@@ -438,13 +439,15 @@ def _write_run(result: ExecutionResult, out_dir: Path, plots: bool, keyframes: A
 # --------------------------------------------------------------------------- features
 
 def features(source: Run | Mapping[str, np.ndarray] | PathLike, *, seed: int = 0,
-             config: PathLike | None = None) -> FeatureResult:
+             config: PathLike | None = None,
+             settings: ForceModelSettings | None = None) -> FeatureResult:
     """Force features (model F) of an executed run, its log.npz, or a log's arrays.
 
     Args:
         source: A :class:`Run`, a log.npz path, or the log arrays.
         seed: Seed of the HMM restarts (>= 0).
         config: Force-model settings TOML (default ``robots/force_model.toml``).
+        settings: The settings themselves (in place of ``config``).
 
     Returns:
         Raw and z-scored (against the 18 human trials) Amplitude, Consistency,
@@ -460,7 +463,8 @@ def features(source: Run | Mapping[str, np.ndarray] | PathLike, *, seed: int = 0
 
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise InputError(f"features: --seed must be an integer >= 0, got {seed}")
-    settings = load_settings(config) if config is not None else default_settings()
+    if settings is None:
+        settings = load_settings(config) if config is not None else default_settings()
     if isinstance(source, Run):
         log, what = source.log, "run" if source.out is None else f"log {source.out}"
     elif isinstance(source, str | Path):
@@ -482,6 +486,7 @@ class Study:
         files: The files written.
         result: The BO's result (posterior, best, recommended); None for a sweep.
         correlations: The sweep's Pearson r of rho against each feature; empty for a BO.
+        bo_settings: The BO's settings (GP, EI, iterations); None for a sweep.
     """
 
     records: list[JournalRecord]
@@ -489,6 +494,7 @@ class Study:
     files: list[Path]
     result: BOResult | None = None
     correlations: dict[str, dict[str, Any]] = field(default_factory=dict)
+    bo_settings: BOSettings | None = None
 
 
 def trial_settings(*, model: PathLike | None = None, nominal: PathLike | None = None,
@@ -533,6 +539,13 @@ def _journal_path(out: PathLike, resume: bool) -> Path:
     return path
 
 
+def _plot_reference() -> Any:
+    """The human reference drawn in the sweep figure."""
+    from cutctl.forces.reference import human_reference
+
+    return human_reference()
+
+
 def _require_chain() -> None:
     import importlib.util
 
@@ -575,12 +588,12 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
     """
     import math
 
+    from cutctl.optimise import trial as trials_module
     from cutctl.optimise.bo import BOSettings, run_bo
     from cutctl.optimise.gp import NOISE_VARIANCE
     from cutctl.optimise.objectives import parse_objective
     from cutctl.optimise.outputs import write_bo_outputs
     from cutctl.optimise.provenance import input_digests
-    from cutctl.optimise.trial import objective_evaluator
 
     spec = parse_objective(objective, target=target)
     noise = NOISE_VARIANCE if noise is None else noise
@@ -595,13 +608,15 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
     _require_chain()
     config = {"objective": spec.describe(), "trial": trials.to_json(),
               "inputs": input_digests(trials)}
-    result = run_bo(objective_evaluator(spec, trials), settings, journal, config=config,
+    result = run_bo(trials_module.objective_evaluator(spec, trials), settings, journal,
+                    config=config,
                     resume=resume, on_record=on_record)
     written = write_bo_outputs(out, result, settings, spec,
                                extra={"trial": trials.to_json(), "realism": trials.realism,
                                       "journal": str(journal)},
                                plot=plots)
-    return Study(list(result.records), Path(out), written, result=result)
+    return Study(list(result.records), Path(out), written, result=result,
+                 bo_settings=settings)
 
 
 def sweep(rho: str | float = "1:10:19", seeds: int = 5, out: PathLike = "sweep_out", *,
@@ -643,10 +658,6 @@ def sweep(rho: str | float = "1:10:19", seeds: int = 5, out: PathLike = "sweep_o
     records = run_sweep(rhos, seeds, journal, trials, backend=backend, workers=workers,
                         ray_address=(ray or "local").strip(), resume=resume,
                         progress=progress)
-    reference = None
-    if plots:
-        from cutctl.forces.reference import human_reference
-
-        reference = human_reference()
+    reference = _plot_reference() if plots else None
     table, written = write_sweep_outputs(out, records, reference, plot=plots)
     return Study(list(records), Path(out), written, correlations=table)

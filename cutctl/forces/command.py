@@ -61,15 +61,13 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def _robot(args: argparse.Namespace, settings: ForceModelSettings) -> int:
-    from cutctl.files import load_npz
-    from cutctl.forces.features import features_from_log
+    from cutctl.api import features
     from cutctl.forces.reference import reference_for
     from cutctl.forces.tables import reference_summary, robot_table
 
     log_path: Path = args.log
     output = _output_path(args.output, log_path.parent / "features.json")
-    log = load_npz(log_path, what="log")
-    result = features_from_log(log, settings, seed=args.seed, what=f"log {log_path}")
+    result = features(log_path, seed=args.seed, settings=settings)
     reference = reference_for(settings)
     document = {"source": str(log_path), **result.to_json(),
                 "reference": reference_summary(reference)}

@@ -8,30 +8,23 @@
     TRIAL OPTIONS: --model FILE --nominal FILE --ik pinocchio|mink
                    --tissue cutting|viscoelastic|none --tissue-config FILE
 
-Every argument is checked before anything is written; a bad one is an
-InputError (exit 2).
+Thin layers over :func:`cutctl.api.bo` and :func:`cutctl.api.sweep`: every argument
+is checked there before anything is written; a bad one is an InputError (exit 2).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import math
-from pathlib import Path
 from typing import Any
 
-from cutctl.errors import InputError
-from cutctl.optimise.bo import BOResult, BOSettings, run_bo
+from cutctl.optimise.bo import BOResult, BOSettings
 from cutctl.optimise.gp import NOISE_VARIANCE
-from cutctl.optimise.journal import JOURNAL_NAME, JournalRecord
+from cutctl.optimise.journal import JournalRecord
 from cutctl.optimise.objectives import FEATURE_NAMES, VALID_FORMS, parse_objective
-from cutctl.optimise.provenance import input_digests
-from cutctl.optimise.trial import TrialSettings, objective_evaluator
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
 REALISM_NAMES = ("ideal", "lab")  # as cutctl execute --realism
-CHAIN_MODULES = ("cutctl.skill.generate", "cutctl.execute.pipeline", "cutctl.forces.features")
 
 
 def register(subparsers: Any) -> None:
@@ -107,60 +100,19 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
                              "seed) or ideal (default: lab)")
 
 
-def _trial_settings(args: argparse.Namespace) -> TrialSettings:
-    for option in ("model", "nominal"):
-        value = getattr(args, option)
-        if value is not None and not Path(value).is_file():
-            raise InputError(f"--{option} {value}: no such file")
-    options: dict[str, Any] = {}
-    if args.ik is not None:
-        options["ik_backend"] = args.ik
-    if args.tissue is not None:
-        options["tissue"] = args.tissue
-    if getattr(args, "tissue_config", None) is not None:  # refuse a bad file now (exit 2)
-        from cutctl.sim.tissue.config import load_tissue_config
-
-        load_tissue_config(Path(args.tissue_config))
-        options["tissue_config"] = str(Path(args.tissue_config).resolve())
-    if args.scene is not None:  # refuse a bad scene now (exit 2), not in every trial
-        from cutctl.execute.check import load_placed_panda
-
-        load_placed_panda(args.scene)  # the file and the placement (each trial builds its scene)
-    return TrialSettings(model=args.model, nominal=args.nominal, execute_options=options,
-                         scene=None if args.scene is None else str(Path(args.scene).resolve()),
-                         realism=args.realism)
-
-
-def _require_chain() -> None:
-    missing = [m for m in CHAIN_MODULES if importlib.util.find_spec(m) is None]
-    if missing:
-        raise InputError(f"the simulation chain is not available ({', '.join(missing)} "
-                         "missing)")
-
-
-def _journal_path(out: str, resume: bool) -> Path:
-    if Path(out).exists() and not Path(out).is_dir():
-        raise InputError(f"--out {out}: not a directory")
-    path = Path(out) / JOURNAL_NAME
-    if path.exists() and not resume:
-        raise InputError(f"{path} already exists: add --resume to continue that run, "
-                         "or choose another --out")
-    return path
+def _trial_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The :func:`cutctl.api.trial_settings` keywords of the trial flags."""
+    return {"model": args.model, "nominal": args.nominal, "ik_backend": args.ik,
+            "tissue": args.tissue, "tissue_config": getattr(args, "tissue_config", None),
+            "scene": args.scene, "realism": args.realism}
 
 
 def bo_command(args: argparse.Namespace) -> int:
-    """Handler of ``cutctl bo``."""
+    """Handler of ``cutctl bo``: :func:`cutctl.api.bo` with the flags; prints each
+    evaluation and the summary."""
+    from cutctl import api
+
     objective = parse_objective(args.objective, target=args.target)
-    if not math.isfinite(args.epsilon):
-        raise InputError(f"--epsilon {args.epsilon} is not finite")
-    if not (math.isfinite(args.noise) and args.noise > 0.0):
-        raise InputError(f"--noise must be a finite variance > 0, got {args.noise}")
-    settings = BOSettings(iterations=args.iterations, seed=args.seed, epsilon=args.epsilon,
-                          noise_variance=args.noise)
-    trial_settings = _trial_settings(args)
-    journal = _journal_path(args.out, args.resume)
-    _require_chain()
-    evaluate = objective_evaluator(objective, trial_settings)
 
     def report(record: JournalRecord, total: int) -> None:
         value = "-" if record.value is None else f"{record.value:.5g}"
@@ -169,19 +121,13 @@ def bo_command(args: argparse.Namespace) -> int:
               f"{objective.spec} = {value}  {record.status}{tail}  "
               f"[{record.wall_s:.1f} s]", flush=True)
 
-    config = {"objective": objective.describe(), "trial": trial_settings.to_json(),
-              "inputs": input_digests(trial_settings)}
-    result = run_bo(evaluate, settings, journal, config=config, resume=args.resume,
-                    on_record=report)
-    from cutctl.optimise.outputs import write_bo_outputs
-
-    written = write_bo_outputs(args.out, result, settings, objective,
-                               extra={"trial": trial_settings.to_json(),
-                                      "realism": trial_settings.realism,
-                                      "journal": str(journal)},
-                               plot=not args.no_plots)
-    print(_bo_summary(result, objective.spec, args.resume, settings))
-    for path in written:
+    study = api.bo(args.objective, args.iterations, args.out, target=args.target,
+                   seed=args.seed, epsilon=args.epsilon, noise=args.noise,
+                   resume=args.resume, plots=not args.no_plots, on_record=report,
+                   **_trial_options(args))
+    assert study.result is not None and study.bo_settings is not None
+    print(_bo_summary(study.result, objective.spec, args.resume, study.bo_settings))
+    for path in study.files:
         print(f"wrote {path}")
     return 0
 
@@ -216,51 +162,23 @@ def _bo_summary(result: BOResult, spec: str, resumed: bool, settings: BOSettings
 
 
 def sweep_command(args: argparse.Namespace) -> int:
-    """Handler of ``cutctl sweep``."""
-    from cutctl.optimise.sweep import (
-        correlation_table_text,
-        import_ray,
-        make_tasks,
-        parse_rho_grid,
-        run_sweep,
-    )
+    """Handler of ``cutctl sweep``: :func:`cutctl.api.sweep` with the flags; prints the
+    failures and the correlation table."""
+    from cutctl import api
+    from cutctl.optimise.sweep import correlation_table_text, parse_rho_grid
 
-    rhos = parse_rho_grid(args.rho)
-    make_tasks(rhos, args.seeds)  # validates --seeds
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
-    backend = "pool"
-    if args.ray is not None:
-        if not args.ray.strip():
-            raise InputError("--ray needs 'local' or a cluster address")
-        import_ray()
-        backend = "ray"
-    trial_settings = _trial_settings(args)
-    journal = _journal_path(args.out, args.resume)
-    _require_chain()
-    records = run_sweep(rhos, args.seeds, journal, trial_settings, backend=backend,
-                        workers=args.workers, ray_address=(args.ray or "local").strip(),
-                        resume=args.resume, progress=not args.no_progress)
-    from cutctl.optimise.outputs import write_sweep_outputs
-
-    reference = None if args.no_plots else _plot_reference()
-    table, written = write_sweep_outputs(args.out, records, reference,
-                                         plot=not args.no_plots)
+    study = api.sweep(args.rho, args.seeds, args.out, workers=args.workers, ray=args.ray,
+                      resume=args.resume, plots=not args.no_plots,
+                      progress=not args.no_progress, **_trial_options(args))
+    records = study.records
     failed = [r for r in records if not r.ok]
-    print(f"sweep: {len(records)} trials ({len(failed)} failed) over {len(rhos)} rho "
-          f"values x {args.seeds} seeds")
+    print(f"sweep: {len(records)} trials ({len(failed)} failed) over "
+          f"{len(parse_rho_grid(args.rho))} rho values x {args.seeds} seeds")
     for r in failed[:10]:
         print(f"  failed: rho = {r.rho:.3f} seed = {r.seed}: {r.reason}")
     if len(failed) > 10:
         print(f"  ... and {len(failed) - 10} more (see sweep.csv)")
-    print(correlation_table_text(table))
-    for path in written:
+    print(correlation_table_text(study.correlations))
+    for path in study.files:
         print(f"wrote {path}")
     return 0
-
-
-def _plot_reference() -> Any:
-    """The human reference drawn in the sweep figure."""
-    from cutctl.forces.reference import human_reference
-
-    return human_reference()

@@ -72,18 +72,13 @@ def _learn(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from cutctl.skill.generate import generate_trajectory, validate_rho, validate_seed
-    from cutctl.skill.model import load_model
-    from cutctl.trajectory import load_trajectory, save_trajectory
+    from cutctl.api import generate
 
-    rho = validate_rho(args.rho)
-    seed = validate_seed(args.seed)
-    model = load_model(args.model)
-    nominal = load_trajectory(args.nominal) if args.nominal is not None else None
-    trajectory = generate_trajectory(rho, seed=seed, model=model, nominal=nominal)
-    save_trajectory(args.output, trajectory)
+    trajectory = generate(args.rho, seed=args.seed, model=args.model, nominal=args.nominal)
+    trajectory.save(args.output)
     depth = -trajectory.position[:, 2]
-    print(f"wrote {args.output}: rho = {rho:g}, seed {seed}, {len(trajectory)} samples, "
+    print(f"wrote {args.output}: rho = {trajectory.rho:g}, seed {trajectory.seed}, "
+          f"{len(trajectory)} samples, "
           f"{trajectory.duration:.2f} s, max depth {depth.max() * 1e3:.2f} mm")
     return 0
 

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from cutctl import api
 from cutctl.cli import main
-from cutctl.optimise import command, sweep
+from cutctl.optimise import sweep, trial
 from cutctl.optimise.journal import load_journal
 from cutctl.optimise.synthetic import SyntheticChain
 from cutctl.optimise.trial import TrialResult, TrialSettings, objective_evaluator
@@ -57,9 +58,9 @@ def test_bad_arguments_exit_2_and_write_nothing(tmp_path: Path, capsys: pytest.C
 
 def test_bo_end_to_end_with_a_synthetic_chain(tmp_path: Path, capsys: pytest.CaptureFixture,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(command, "_require_chain", lambda: None)
+    monkeypatch.setattr(api, "_require_chain", lambda: None)
     monkeypatch.setattr("cutctl.optimise.objectives._load_reference", fake_reference)
-    monkeypatch.setattr(command, "objective_evaluator", lambda objective, settings:
+    monkeypatch.setattr(trial, "objective_evaluator", lambda objective, settings:
                         objective_evaluator(objective, settings, trial_fn=SyntheticChain(0.0)))
     out = tmp_path / "bo"
     assert main(["bo", "--objective", "Smoothness", "--iterations", "4", "--out", str(out)]) == 0
@@ -89,8 +90,8 @@ def test_bo_end_to_end_with_a_synthetic_chain(tmp_path: Path, capsys: pytest.Cap
 
 def test_sweep_end_to_end_with_a_synthetic_chain(tmp_path: Path, capsys: pytest.CaptureFixture,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(command, "_require_chain", lambda: None)
-    monkeypatch.setattr(command, "_plot_reference", fake_reference)
+    monkeypatch.setattr(api, "_require_chain", lambda: None)
+    monkeypatch.setattr(api, "_plot_reference", fake_reference)
     monkeypatch.setattr(sweep, "run_sweep", functools.partial(
         sweep.run_sweep, trial_fn=SyntheticChain(fail_seeds=frozenset({1}))))
     out = tmp_path / "sw"
@@ -116,8 +117,8 @@ def test_ray_missing_is_a_clear_input_error(tmp_path: Path, capsys: pytest.Captu
 
 def test_bo_reports_the_best_sample_and_the_recommended_rho(
         tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(command, "_require_chain", lambda: None)
-    monkeypatch.setattr(command, "objective_evaluator", lambda objective, settings:
+    monkeypatch.setattr(api, "_require_chain", lambda: None)
+    monkeypatch.setattr(trial, "objective_evaluator", lambda objective, settings:
                         objective_evaluator(objective, settings, trial_fn=SyntheticChain()))
     labels: list[str] = []
 
@@ -178,9 +179,9 @@ def _edit_model(path: Path) -> None:
 def test_resume_after_the_model_file_changed_is_refused(
         tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch,
         kind: str) -> None:
-    monkeypatch.setattr(command, "_require_chain", lambda: None)
+    monkeypatch.setattr(api, "_require_chain", lambda: None)
     chain = DyingChain(budget=2)
-    monkeypatch.setattr(command, "objective_evaluator", lambda objective, settings:
+    monkeypatch.setattr(trial, "objective_evaluator", lambda objective, settings:
                         objective_evaluator(objective, settings, trial_fn=chain))
     monkeypatch.setattr(sweep, "run_sweep", functools.partial(sweep.run_sweep, trial_fn=chain))
     model, out = _model_copy(tmp_path / "model.json"), tmp_path / "run"
