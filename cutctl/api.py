@@ -378,13 +378,15 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
             panda, scene_model = load_scene_file(scene)
         else:
             panda = load_placed_panda(scene)
-        out_dir = _out_dir(out)
-        if out_dir is not None and scene_model is not None and plots:
+        # The strip's and the figures' children, forked once the scene is read (before
+        # the folder's check: a refusal there closes them, below).
+        if out is not None and scene_model is not None and plots:
             from cutctl.execute.figure_worker import FigureWorker
             from cutctl.execute.keyframe_worker import KeyframeWorker
 
             keyframes = KeyframeWorker(scene_model.config)  # no GL here before the fork
             figures = FigureWorker()
+        out_dir = _out_dir(out)
         if out_dir is not None:
             from cutctl.files import require_writable_dir
 
