@@ -60,10 +60,6 @@ TrajectoryLike = Trajectory | PathLike
 # the robot's limits); cutctl.fci.cli.make_robot_executor for --robot HOST.
 RobotFactory = Callable[["PandaModel", "ExecuteOptions"], "tuple[Executor, PandaModel]"]
 
-IK_BACKENDS = ("pinocchio", "mink")  # cutctl.ik.BACKEND_NAMES
-TISSUE_KINDS = ("cutting", "viscoelastic", "none")
-REALISM_NAMES = ("ideal", "lab")  # cutctl.sim.realism
-ROBOT_MODELS = ("panda", "fr3")
 
 
 # --------------------------------------------------------------------------- results
@@ -210,7 +206,11 @@ def execute_options(options: ExecuteOptions | None = None, **fields: Any) -> Exe
             realism or robot model not known, a non-positive tolerance, a negative noise
             seed, a tissue configuration that cannot be read).
     """
+    from cutctl.execute.check import IK_BACKENDS
+    from cutctl.execute.command import REALISM_NAMES
     from cutctl.execute.pipeline import ExecuteOptions
+    from cutctl.robot.limits import ROBOT_MODELS
+    from cutctl.sim.tissue.config import TISSUE_KINDS
 
     known = {f.name for f in dataclasses.fields(ExecuteOptions)}
     unknown = sorted(set(fields) - known)

@@ -36,14 +36,15 @@ def test_each_shared_constant_is_defined_once_in_the_package() -> None:
 
 
 def test_the_users_see_the_same_objects() -> None:
+    from cutctl import api
     from cutctl.forces import features
-    from cutctl.optimise import bo, command, journal, sweep
+    from cutctl.optimise import bo, journal, sweep
     from cutctl.skill import rho
 
     assert objectives.FEATURE_NAMES is features.FEATURE_NAMES is sweep.FEATURE_NAMES
     assert (bo.RHO_MIN, bo.RHO_MAX) == (rho.RHO_MIN, rho.RHO_MAX) == (1.0, 10.0)
     assert sweep.RHO_MIN is rho.RHO_MIN and sweep.RHO_MAX is rho.RHO_MAX
-    assert command.JOURNAL_NAME is journal.JOURNAL_NAME
+    assert api._journal_path(Path("no-such-folder"), False).name == journal.JOURNAL_NAME
 
 
 def test_parsers_do_not_import_the_force_model_or_the_generator() -> None:
