@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -621,14 +621,16 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
                  bo_settings=settings)
 
 
-def sweep(rho: str | float = "1:10:19", seeds: int = 5, out: PathLike = "sweep_out", *,
+def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
+          out: PathLike = "sweep_out", *,
           workers: int | None = None, ray: str | None = None, resume: bool = False,
           plots: bool = True, progress: bool = False, **trial: Any) -> Study:
     """Trials over a rho grid x seeds 0..seeds-1, Pearson r of rho against each feature
     (``cutctl sweep``).
 
     Args:
-        rho: ``START:STOP:COUNT`` (inclusive) or one value, in [1, 10].
+        rho: ``START:STOP:COUNT`` (inclusive), one value, or a sequence of values,
+            in [1, 10].
         seeds: Seeds per rho.
         out: Output folder (journal, sweep.csv, correlations.json, figure).
         workers: Parallel workers (None: os.cpu_count(); 1: in this process).
@@ -644,7 +646,14 @@ def sweep(rho: str | float = "1:10:19", seeds: int = 5, out: PathLike = "sweep_o
     from cutctl.optimise.outputs import write_sweep_outputs
     from cutctl.optimise.sweep import import_ray, make_tasks, parse_rho_grid, run_sweep
 
-    rhos = parse_rho_grid(str(rho))
+    if isinstance(rho, str | int | float):
+        rhos = parse_rho_grid(str(rho))
+    else:
+        from cutctl.skill.rho import validate_rho
+
+        rhos = np.array([validate_rho(value) for value in rho], dtype=float)
+        if rhos.size == 0:
+            raise InputError("sweep: no rho values given")
     make_tasks(rhos, seeds)  # checks seeds
     if workers is not None and workers < 1:
         raise InputError(f"--workers must be at least 1, got {workers}")
