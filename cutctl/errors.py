@@ -79,3 +79,11 @@ class ExecutionFault(ExecutionRefused):
                  record: object | None = None) -> None:
         super().__init__(reason, details)
         self.record = record
+
+
+class ForceSensorError(CutctlError):
+    """A force/torque source failed: no first sample, a stall or a fault mid-run.
+
+    Raised in the executor's tick, it stops the motion like any other fault there (exit
+    3, failed report, partial log); before motion it becomes a refusal.
+    """

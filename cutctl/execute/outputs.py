@@ -23,6 +23,10 @@ IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
 # reach_margin [m], joint_limit_margin [rad].
 MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
+# A robot run with an F/T sensor (--ft, cutctl.fci.force.FT_LOG_KEYS): the raw wrench in
+# the sensor frame (M, 6) [N, N m], its sequence (M,) int64, receive time (M,) int64
+# [monotonic ns] and age at the tick (M,) [s].
+FT_LOG_KEYS = ("ft_raw", "ft_sequence", "ft_receive_ns", "ft_age_s")
 
 
 def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
@@ -98,7 +102,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                 from cutctl.report.plots import PLOT_STRIDE
 
                 figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
-            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
+            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS, *FT_LOG_KEYS)
             save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
                                                   if k in result.log})
             written.append(out_dir / "log.npz")

@@ -398,6 +398,7 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
             log.update(q=partial.q, qd=partial.qd, tau=partial.tau, pose_sim=partial.pose_sim,
                        force=partial.force, torque=partial.torque,
                        in_tissue=partial.in_tissue)
+            log.update(_ft_log(partial))
         return ExecutionResult(False, _refusal_report(report, refused), log, timed)
     stage_s["sim_s"] = record.wall_s  # the executor's own run (simulated or real)
     report["executor"] = executor.name
@@ -417,6 +418,7 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     report["limits"]["simulated"] = sim_check.to_json()
     log.update(q=record.q, qd=record.qd, tau=record.tau, pose_sim=record.pose_sim,
                force=record.force, torque=record.torque, in_tissue=record.in_tissue)
+    log.update(_ft_log(record))
     ok = limits.ok and not record.torque_saturated
     if not ok:
         violations = limits.violations
@@ -443,6 +445,13 @@ def _scene_section(config: SceneConfig) -> dict[str, Any]:
             "home_solved": config.home_solved}
 
 
+def _ft_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
+    """A robot run's F/T sensor keys (``outputs.FT_LOG_KEYS``), where it had a sensor."""
+    from cutctl.execute.outputs import FT_LOG_KEYS
+
+    return {key: record.extra[key] for key in FT_LOG_KEYS if key in record.extra}
+
+
 def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[str, Any]:
     pose_sim = record.pose_sim.copy()
     pose_sim[:, 3:] = _continuous(pose_sim[:, 3:], pose_cmd[:, 3:])
@@ -464,4 +473,7 @@ def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[s
         "in_tissue_s": float(in_tissue.sum() * CONTROL_PERIOD_S),
         "tissue_model": record.report.get("tissue_model"),
     }
+    if "ft" in record.report:  # a robot run: which force source (cutctl.fci.force)
+        force["source"] = record.report["ft"].get("source")
+        force["coarse"] = record.report["ft"].get("coarse")
     return {"execution": execution, "force": force}

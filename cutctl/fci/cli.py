@@ -6,6 +6,9 @@ simulation; ``--robot-model panda|fr3`` chooses the limits every check uses,
 prompt and ``--no-realtime`` lets libfranka run without real-time scheduling
 (simulators, non-RT kernels). Without ``--yes`` the operator must type ``yes`` at a
 terminal; without a terminal the command is refused (exit 2) before connecting.
+``--ft SPEC`` names the force source (:mod:`cutctl.ft.spec`: ``netft:HOST[:PORT][,cpf=N,
+cpt=N]``, ``bota:CONFIG.json``, ``franka``, the default: the robot's coarse estimate) and
+``--ft-calibration FILE`` the tool load and sensor mounting ``cutctl ft-calibrate`` wrote.
 Heavy imports happen inside the functions (command-line start-up time).
 """
 
@@ -19,6 +22,7 @@ from cutctl.errors import InputError
 
 if TYPE_CHECKING:
     from cutctl.fci.executor import FciExecutor
+    from cutctl.ft.setup import ForceSetup
     from cutctl.robot.panda import PandaModel
 
 ROBOT_MODELS = ("panda", "fr3")  # cutctl.robot.limits.ROBOT_MODELS (not imported: start-up)
@@ -43,6 +47,40 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--no-realtime", action="store_true",
                        help="let libfranka run without real-time scheduling (simulators, "
                             "kernels without PREEMPT_RT)")
+    group.add_argument("--ft", metavar="SPEC", default=None,
+                       help="force source: netft:HOST[:PORT][,cpf=N,cpt=N] (ATI Net F/T), "
+                            "bota:CONFIG.json (Bota Systems), franka (the robot's own "
+                            "estimate, coarse; the default) (pip install -e \".[ft]\")")
+    group.add_argument("--ft-calibration", metavar="FILE", default=None,
+                       help="the tool's mass, centre of mass and the sensor's mounting from "
+                            "cutctl ft-calibrate (default: the tare at the hover pose only)")
+
+
+def force_setup(args: argparse.Namespace) -> ForceSetup | None:
+    """The ``--ft``/``--ft-calibration`` of ``args`` (None: neither given).
+
+    Raises:
+        InputError: a malformed SPEC, a calibration without a sensor, a bad file (exit 2).
+    """
+    spec_text = getattr(args, "ft", None)
+    calibration = getattr(args, "ft_calibration", None)
+    if spec_text is None:
+        if calibration is not None:
+            raise InputError("--ft-calibration applies to a force sensor: give --ft SPEC")
+        return None
+    from pathlib import Path
+
+    from cutctl.ft.setup import ForceSetup
+    from cutctl.ft.spec import parse_ft_spec
+    from cutctl.ft.toolload import load_ft_calibration
+
+    spec = parse_ft_spec(spec_text)
+    if calibration is None:
+        return ForceSetup(spec)
+    if spec.coarse:
+        raise InputError("--ft-calibration applies to a force sensor, not --ft franka")
+    load, mount = load_ft_calibration(calibration)
+    return ForceSetup(spec, load, mount, Path(calibration))
 
 
 def check_robot_arguments(args: argparse.Namespace, stdin: Any = None) -> None:
@@ -56,7 +94,19 @@ def check_robot_arguments(args: argparse.Namespace, stdin: Any = None) -> None:
         if args.yes or args.no_realtime or args.control != "position":
             raise InputError("--yes, --no-realtime and --control apply to a robot run: "
                              "give --robot HOST")
+        if getattr(args, "ft", None) or getattr(args, "ft_calibration", None):
+            raise InputError("--ft and --ft-calibration apply to a robot run: give --robot "
+                             "HOST (the simulation has its own sensor)")
         return
+    setup = force_setup(args)  # a bad SPEC or file: exit 2 before connecting
+    if setup is not None and setup.spec.kind == "netft":
+        from cutctl.ft.netft import import_pynetft
+
+        import_pynetft()
+    elif setup is not None and setup.spec.kind == "bota":
+        from cutctl.ft.bota import import_bota_driver
+
+        import_bota_driver()
     stdin = sys.stdin if stdin is None else stdin
     if not args.yes and not stdin.isatty():
         raise InputError("--robot: robot motion needs confirmation, and there is no "
@@ -102,4 +152,4 @@ def make_robot_executor(args: argparse.Namespace, panda: PandaModel | None,
                     damping_ratio=damping_ratio or gains.damping_ratio)
     settings = FciSettings(control=args.control, realtime=not args.no_realtime, gains=gains)
     confirm = None if args.yes else prompt_confirmation
-    return FciExecutor(args.robot, panda, settings, confirm), panda
+    return FciExecutor(args.robot, panda, settings, confirm, force=force_setup(args)), panda

@@ -51,12 +51,14 @@ from cutctl.fci.connection import (
     realtime_refusal,
 )
 from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
+from cutctl.fci.force import ForceRun, franka_estimate_report, start_force_run
 from cutctl.fci.payload import (
     CollisionThresholds,
     flange_to_stiffness,
     scalpel_payload,
     wrench_at_mount_in_blade,
 )
+from cutctl.ft.setup import ForceSetup
 from cutctl.robot.execution import ExecutionRecord, JointReference
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import FloatArray, matrix_to_quaternion
@@ -117,6 +119,7 @@ class _Session:
     robot_dt: np.ndarray
     part_ns: dict[str, np.ndarray]
     ticks: int = 0  # samples filled
+    ft: ForceRun | None = None  # the F/T sensor's per-tick log (None: O_F_ext_hat_K only)
 
     @classmethod
     def allocate(cls, m: int) -> _Session:
@@ -144,6 +147,7 @@ class FciExecutor:
     settings: FciSettings = field(default_factory=FciSettings)
     confirm: Callable[[str], bool] | None = None
     name: str = "fci"
+    force: ForceSetup | None = None  # --ft (None or franka: the robot's own estimate)
 
     def run(self, reference: JointReference, progress: bool = False) -> ExecutionRecord:
         """Approach the start, execute ``reference``, and return what the robot measured.
@@ -156,13 +160,17 @@ class FciExecutor:
         franka = import_pylibfranka()
         settings = self.settings
         robot = connect(self.host, settings.realtime, settings.connect_timeout_s)
+        force = start_force_run(self.force)  # streaming before anything moves, or refused
         try:
-            return self._run_connected(franka, robot, reference)
+            return self._run_connected(franka, robot, reference, force)
         finally:
+            if force is not None:
+                force.close()
             del robot  # closes the connection
 
     def _run_connected(self, franka: Any, robot: Any,
-                       reference: JointReference) -> ExecutionRecord:
+                       reference: JointReference,
+                       force: ForceRun | None = None) -> ExecutionRecord:
         settings, limits = self.settings, self.panda.limits
         try:
             state = robot.read_once()
@@ -208,10 +216,16 @@ class FciExecutor:
         stiffness_frame = flange_to_stiffness(list(state.F_T_EE), list(state.EE_T_K))
 
         n_approach = len(approach) - 1  # the approach's last sample is the reference's first
-        q_cmd = np.vstack([approach.q[:-1], reference.q])
-        qd_cmd = np.vstack([approach.qd[:-1], reference.qd])
-        qdd_cmd = np.vstack([approach.qdd[:-1], reference.qdd])
+        # With an F/T sensor, a hold at the reference's start (the hover pose, at rest and in
+        # air) for its bias and tare; lead = the ticks before the excision.
+        hold = force.hold_ticks if force is not None else 0
+        lead = n_approach + hold
+        q_cmd = np.vstack([approach.q[:-1], np.repeat(reference.q[:1], hold, 0), reference.q])
+        qd_cmd = np.vstack([approach.qd[:-1], np.zeros((hold, 7)), reference.qd])
+        qdd_cmd = np.vstack([approach.qdd[:-1], np.zeros((hold, 7)), reference.qdd])
         session = _Session.allocate(len(q_cmd))
+        if force is not None:
+            session.ft = force.allocate(len(q_cmd), n_approach)
         fault: tuple[str, dict[str, Any]] | None = None
         # After one of these the robot has aborted the motion itself (a reflex) or cannot
         # be told anything (a lost connection): no stop command, which could block.
@@ -248,7 +262,7 @@ class FciExecutor:
                 gc.enable()
         session_wall_s = time.perf_counter() - wall_start
 
-        record = self._record(session, reference, n_approach, stiffness_frame)
+        record = self._record(session, reference, lead, stiffness_frame)
         torque_report = ({"saturated_ticks": law.saturated_ticks,
                           "rate_limited_ticks": law.rate_limited_ticks}
                          if settings.control == "torque" else None)
@@ -259,8 +273,9 @@ class FciExecutor:
         if fault is not None:
             reason, details = fault
             k = session.ticks
-            where = (f"t = {(k - n_approach) * 1e-3:.3f} s into the excision"
-                     if k > n_approach else f"during the approach ({k} of {n_approach} ticks)")
+            where = (f"t = {(k - lead) * 1e-3:.3f} s into the excision" if k > lead
+                     else f"during the approach ({k} of {n_approach} ticks)" if k <= n_approach
+                     else f"at the hover pose, taring ({k - n_approach} of {hold} ticks)")
             details.update({"stage": "motion", "ticks": k, "fci": record.report["fci"]})
             raise ExecutionFault(f"{reason} ({where})", details,
                                  record if len(record.t) else None)
@@ -280,6 +295,7 @@ class FciExecutor:
         log_rate, log_dt = session.success_rate, session.robot_dt
         part_control, _, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
         joint_positions = franka.JointPositions
+        ft_tick = session.ft.tick if session.ft is not None else None
         clock = time.perf_counter_ns
         t_written = clock()
         for k in range(last + 1):
@@ -290,6 +306,8 @@ class FciExecutor:
             log_tau[k] = state.tau_J
             log_wrench[k] = state.O_F_ext_hat_K
             log_rate[k] = state.control_command_success_rate
+            if ft_tick is not None:
+                ft_tick(k)  # the F/T sensor's latest sample; raises on a dead sensor
             log_dt[k] = period.to_sec()
             command = joint_positions(commands[k])
             if k == last:
@@ -315,6 +333,7 @@ class FciExecutor:
         part_control, part_model, part_write, part_wait = (session.part_ns[p]
                                                            for p in TICK_PARTS)
         torques = franka.Torques
+        ft_tick = session.ft.tick if session.ft is not None else None
         mass_matrix = np.zeros((7, 7))
         mass_flat = mass_matrix.reshape(49)  # libfranka's mass is column-major (symmetric)
         coriolis = np.zeros(7)
@@ -329,6 +348,8 @@ class FciExecutor:
             log_tau_d[k] = state.tau_J_d
             log_wrench[k] = state.O_F_ext_hat_K
             log_rate[k] = state.control_command_success_rate
+            if ft_tick is not None:
+                ft_tick(k)  # the F/T sensor's latest sample; raises on a dead sensor
             log_dt[k] = period.to_sec()
             tm0 = clock()
             mass_flat[:] = model.mass(state)
@@ -370,6 +391,12 @@ class FciExecutor:
         before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
         extra = {"command_success_rate": session.success_rate[excision].copy()}
         torque_mode = self.settings.control == "torque"
+        report: dict[str, Any] = {"torque_rate_binds": torque_mode,
+                                  "ft": franka_estimate_report(self.force)}
+        if session.ft is not None:  # the F/T sensor's wrench replaces the estimate
+            force, torque, ft_extra, report["ft"] = session.ft.finish(
+                self.panda, session.q[:end], excision, session.ticks)
+            extra.update(ft_extra)
         if torque_mode:
             # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
             # by the law), each step over the robot's own period before it (a lost cycle:
@@ -392,7 +419,7 @@ class FciExecutor:
             wall_s=float(sum(ns[excision].sum() for ns in session.part_ns.values()) / 1e9),
             part_ns={part: ns[excision].copy() for part, ns in session.part_ns.items()
                      if part != "wait"},
-            extra=extra, report={"torque_rate_binds": torque_mode})
+            extra=extra, report=report)
 
     def _report(self, session: _Session, approach: JointReference, n_approach: int,
                 payload: Any, torque_report: dict[str, int] | None,
