@@ -21,7 +21,9 @@ Everything sent is kept (rdt_sequence, time, counts before and after bias) and, 
     python -m tests.ft.rdt_double [--host 127.0.0.1] [--port 0] [--rate-hz 1000]
         [--drop-every 50] [--die-after-s S] [--record FILE]
 
-prints ``RDT double on HOST:PORT`` once it listens (port 0: a free one).
+prints ``RDT double on HOST:PORT`` once it listens (port 0: a free one), and ``bias at
+T s`` on each bias command (a test can time a kill after it: the robot is then at the
+hover pose, about to start the excision).
 """
 
 from __future__ import annotations
@@ -83,6 +85,7 @@ class RdtDouble:
     dropped: list[int] = field(default_factory=list)
     bias_requests: list[float] = field(default_factory=list)  # seconds since streaming start
     commands: list[int] = field(default_factory=list)
+    announce: bool = False  # print "bias at T s" when a bias command arrives
 
     def __post_init__(self) -> None:
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -133,6 +136,8 @@ class RdtDouble:
                         with self._lock:
                             self._bias = self.raw_counts(t)
                         self.bias_requests.append(t)
+                        if self.announce:
+                            print(f"bias at {t:.3f} s", flush=True)
             if client is None:
                 continue
             now = time.monotonic()
@@ -190,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     double = RdtDouble(args.host, args.port, args.rate_hz, args.cpf, args.cpt,
                        args.drop_every, args.die_after_s,
-                       Profile(args.offset_n, args.amplitude_n, args.frequency_hz))
+                       Profile(args.offset_n, args.amplitude_n, args.frequency_hz),
+                       announce=True)
 
     def on_signal(_signum: int, _frame: object) -> None:
         double.stop()
