@@ -6,7 +6,7 @@ start (the hover pose, at rest, in air) for ``TARE_HOLD_S``: the tick at the hol
 asks the sensor for its bias (Net F/T: RDT 0x0042; Bota: the driver's tare), and the
 samples from ``TARE_SETTLE_S`` after it to the hold's end are the tare. Every tick
 copies the latest sample (:class:`cutctl.ft.source.SampleLog`); a sample older than
-``STALL_S`` (0.3 s) stops the robot (exit 3, partial log). After the motion
+``STALL_S`` (0.4 s) stops the robot (exit 3, partial log). After the motion
 :meth:`ForceRun.finish` turns the raw wrenches into the log's force/torque at the mount
 in blade axes (:func:`cutctl.ft.wrench.external_wrench_in_blade`, blade orientation from
 the measured q) and adds the log keys ``ft_raw`` (M, 6) [N, N m, sensor frame], ``ft_sequence`` (M,)

@@ -26,7 +26,7 @@ FORCE_TO_N = {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605, "klbf": 4448.22161526
               "kgf": 9.80665}
 TORQUE_TO_NM = {"N-m": 1.0, "N-mm": 1e-3, "kN-m": 1e3, "lbf-in": 0.1129848290276167,
                 "lbf-ft": 1.3558179483314004, "kgf-cm": 0.0980665}
-RECEIVE_TIMEOUT_S = 0.3  # [s] pynetft's silence timeout (fail stop): cutctl's STALL_S
+RECEIVE_TIMEOUT_S = 0.4  # [s] pynetft's silence timeout (fail stop): cutctl's STALL_S
 MAX_DELIVERY_HZ = 1000.0  # [Hz] samples handed to Python (the control rate)
 
 

@@ -14,7 +14,7 @@ GIL, so the 1 kHz tick reads it without a lock.
 tuple into preallocated arrays (wrench, sequence, receive time, tick time) and raises
 :class:`cutctl.errors.ForceSensorError` when the sample is older than ``stall_s`` or the
 reader has failed, so the executor stops the robot (a dead sensor: no new sample for
-``stall_s`` = 0.3 s, inside the 0.5 s the robot must be stopped by; shorter trips on
+``stall_s`` = 0.4 s, inside the 0.5 s the robot must be stopped by; shorter trips on
 a loaded machine). At tick
 ``bias_tick`` it asks the reader thread to bias the sensor (the tick never waits on the
 driver). The sample age per tick is tick_ns - receive_ns.
@@ -33,7 +33,7 @@ from cutctl.errors import ExecutionRefused, ForceSensorError
 from cutctl.ft.spec import FtSpec
 from cutctl.stats import median, percentile
 
-STALL_S = 0.3  # [s] no new sample for this long: the sensor is dead, the robot stops
+STALL_S = 0.4  # [s] no new sample for this long: the sensor is dead, the robot stops
 FIRST_SAMPLE_TIMEOUT_S = 2.0  # [s] a source that sends nothing by then is refused
 NO_SAMPLE = (-1, 0, (0.0,) * 6)
 

@@ -11,7 +11,9 @@ with the tool pointing in different directions) the force equations are linear i
 (m, F0): rows [R_i^T g | I3]; given m, the torque equations are linear in (c, T0):
 T_i = -[F_g,i]x c + T0, rows [-[F_g,i]x | I3]. Both are solved by least squares; poses
 whose gravity directions in S do not span a plane leave c undetermined and are refused
-(the torque system's condition number over ``MAX_CONDITION``).
+(the condition number of the torque system with unit weights over ``MAX_CONDITION``); a
+fitted mass under ``MIN_MASS`` is none (m = 0, c = 0, F0 and T0 the mean readings), one
+under -``MIN_MASS`` a sensor whose axes are not the ones given, refused.
 
 ``cutctl ft-calibrate`` writes the result with the sensor's mounting (R_BS, the sensor
 axes in the blade frame, and the sensor origin relative to the scalpel mount) to a TOML
@@ -33,6 +35,7 @@ from cutctl.spatial import FloatArray
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s^2] in the phantom (and base) frame, z up
 MAX_CONDITION = 1e3  # the torque fit's condition number above which c is not determined
 MIN_POSES = 3
+MIN_MASS = 0.005  # [kg] below it the centre of mass is not fitted (c = 0)
 
 
 @dataclass(frozen=True)
@@ -107,10 +110,11 @@ def fit_tool_load(rotations: FloatArray, wrenches: FloatArray) -> ToolLoadFit:
     a[:, 0] = g_sensor.reshape(-1)
     a[:, 1:] = np.tile(np.eye(3), (k, 1))
     (mass, *f0), *_ = np.linalg.lstsq(a, wrenches[:, :3].reshape(-1), rcond=None)
-    f_g = mass * g_sensor
+    # The geometry alone decides whether c is determined: the system with unit weights
+    # (the gravity directions in S, in m s^-2 / 9.81), scaled by m for the solve.
     b = np.zeros((3 * k, 6))
     for i in range(k):
-        b[3 * i:3 * i + 3, :3] = -_skew(f_g[i])
+        b[3 * i:3 * i + 3, :3] = -_skew(g_sensor[i] / np.linalg.norm(GRAVITY))
         b[3 * i:3 * i + 3, 3:] = np.eye(3)
     singular = np.linalg.svd(b, compute_uv=False)
     condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
@@ -118,7 +122,16 @@ def fit_tool_load(rotations: FloatArray, wrenches: FloatArray) -> ToolLoadFit:
         raise InputError(f"the tool-load fit's poses do not determine the centre of mass "
                          f"(condition {condition:.3g}): tilt the tool in at least two "
                          f"different directions")
-    solution, *_ = np.linalg.lstsq(b, wrenches[:, 3:].reshape(-1), rcond=None)
+    if mass < -MIN_MASS:
+        raise InputError(f"the tool-load fit finds a negative mass ({mass * 1e3:.0f} g): the "
+                         f"sensor axes are not the ones given (--mount-rpy-deg)")
+    if mass < MIN_MASS:  # no weight to speak of: c means nothing, T0 is the mean
+        mass = 0.0
+        f0 = list(wrenches[:, :3].mean(axis=0))
+        solution = np.concatenate([np.zeros(3), wrenches[:, 3:].mean(axis=0)])
+    else:
+        b[:, :3] *= mass * np.linalg.norm(GRAVITY)
+        solution, *_ = np.linalg.lstsq(b, wrenches[:, 3:].reshape(-1), rcond=None)
     load = ToolLoad(float(mass), np.asarray(solution[:3], dtype=np.float64),
                     np.asarray(f0, dtype=np.float64),
                     np.asarray(solution[3:], dtype=np.float64))

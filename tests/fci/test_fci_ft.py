@@ -164,3 +164,31 @@ def test_a_sensor_killed_mid_cut_stops_the_robot(franky_sim_host: str, tmp_path:
         assert len(log[key]) == m, key
     # The sensor's last sample is at most the stall limit (plus a tick) older than the stop.
     assert log["ft_age_s"][-1] <= report["execution"]["ft"]["stall_limit_s"] + 0.01
+
+
+def test_ft_calibrate_visits_the_poses_and_writes_the_file(franky_sim_host: str,
+                                                          tmp_path: Path) -> None:
+    """The double streams a constant wrench (no weight that follows the pose): the fit
+    finds no mass and the constant as the offsets, and execute reads the file back."""
+    from cutctl.ft.toolload import load_ft_calibration
+
+    output = tmp_path / "ft.toml"
+    with rdt_double("--amplitude-n", "0") as double:
+        spec = f"netft:127.0.0.1:{double.port},cpf=1000000,cpt=1000000"
+        code = main(["ft-calibrate", "--robot", franky_sim_host, *ROBOT_FLAGS[:4], "--ft", spec,
+                     "-o", str(output), "--poses", "4", "--mount-rpy-deg", "0", "0", "90"])
+    assert code == 0
+    load, mount = load_ft_calibration(output)
+    assert abs(load.mass) < 1e-6
+    np.testing.assert_allclose(load.force_offset, [3.0, 0.5, -1.5], atol=1e-6)
+    np.testing.assert_allclose(load.torque_offset, [0.02, -0.03, 0.01], atol=1e-6)
+    np.testing.assert_allclose(mount.rotation, _rotation_z(math.pi / 2), atol=1e-12)
+    assert "poses = 4" in output.read_text()
+
+
+def test_ft_calibrate_refuses_the_robot_estimate(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["ft-calibrate", "--robot", "192.0.2.1", "--yes", "--ft", "franka",
+                 "-o", str(tmp_path / "ft.toml")])
+    assert code == 2 and "force sensor" in capsys.readouterr().err
+    assert not (tmp_path / "ft.toml").exists()

@@ -78,14 +78,14 @@ def test_a_silent_netft_box_is_refused_before_motion() -> None:
 def test_sample_log_stops_on_a_stalled_sensor(double: RdtDouble) -> None:
     source = NetFtSource(parse_ft_spec(f"netft:127.0.0.1:{double.port},cpf=1e6,cpt=1e6"))
     source.start()
-    log = SampleLog(source, 100_000, bias_tick=None, stall_s=0.3)
+    log = SampleLog(source, 100_000, bias_tick=None)  # STALL_S: 0.4 s
     try:
         for k in range(20):
             log.record(k)
             time.sleep(0.001)
         assert np.all(log.sequence[:20] > 0)
         ages = log.tick_ns[:20] - log.receive_ns[:20]
-        assert np.all(ages >= 0) and np.all(ages < 0.3e9)
+        assert np.all(ages >= 0) and np.all(ages < log.stall_s * 1e9)
         double.stop()  # the sensor dies
         died = time.monotonic()
         with pytest.raises(ForceSensorError, match="force sensor"):

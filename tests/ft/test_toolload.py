@@ -127,3 +127,19 @@ def test_gravity_load_hangs_down() -> None:
     wrench = ToolLoad(0.5, np.zeros(3), np.zeros(3), np.zeros(3)).gravity_wrench(
         np.eye(3)[None])
     np.testing.assert_allclose(wrench[0, :3], 0.5 * GRAVITY)
+
+
+def test_a_weightless_tool_keeps_its_offsets_and_no_centre_of_mass() -> None:
+    rotations = _poses(np.random.default_rng(4), 5)
+    weightless = ToolLoad(0.0, np.zeros(3), TRUE.force_offset, TRUE.torque_offset)
+    fit = fit_tool_load(rotations, weightless.predict(rotations))
+    assert abs(fit.load.mass) < 1e-9 and np.array_equal(fit.load.com, np.zeros(3))
+    np.testing.assert_allclose(fit.load.torque_offset, TRUE.torque_offset, atol=1e-12)
+
+
+def test_a_sensor_mounted_upside_down_is_refused() -> None:
+    rotations = _poses(np.random.default_rng(5), 5)
+    flipped = TRUE.predict(rotations) * np.array([-1, -1, -1, 1, 1, 1])  # z axes reversed
+    flipped[:, :3] += 2 * TRUE.force_offset
+    with pytest.raises(InputError, match="negative mass"):
+        fit_tool_load(rotations, flipped)
