@@ -44,7 +44,8 @@ def register(subparsers: Any) -> None:
 
     parser = subparsers.add_parser(
         "ft-calibrate", help="identify the tool's weight on the F/T sensor (robot poses)",
-        description=__doc__.splitlines()[0])
+        description="Move the robot through 4-6 static poses and fit the tool's mass, centre "
+                    "of mass and the sensor's offsets (F = R^T m g + F0, T = c x F_g + T0).")
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="FILE",
                         help="the calibration TOML (for execute --ft-calibration)")
     parser.add_argument("--poses", type=int, default=5,

@@ -11,6 +11,11 @@ N m); pynetft stamps ``received_at_ns`` on the monotonic clock. Bias is RDT comm
 0x0042 (``Client.bias``). The client fails stop (``RecoveryPolicy.FAIL_STOP``): a box
 that falls silent for ``receive_timeout`` ends the stream instead of reconnecting, so
 the run stops. Lost (sequence gaps) and out-of-order counts come from ``Client.health``.
+
+The public ``Sample`` costs its conversion from the native record (two enum names,
+tuples; ~70 us of GIL per record measured on a loaded 2-core machine), paid in the
+reader thread, never in the tick; reading the native records directly (a private API)
+gained ~1 ms of median sample age there (tools/ft_bench.py), not worth depending on it.
 """
 
 from __future__ import annotations
