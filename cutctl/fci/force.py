@@ -3,7 +3,7 @@
 :func:`start_force_run` starts the ``--ft`` source (its reader thread, a first sample,
 or a refusal before anything moves). The executor holds the robot at the reference's
 start (the hover pose, at rest, in air) for ``TARE_HOLD_S``: the tick at the hold's start
-asks the sensor for its bias (Net F/T: RDT 0x0042; Bota: the driver's tare), and the
+asks the sensor for its bias (Net F/T: RDT 0x0042; Bota: none while streaming), and the
 samples from ``TARE_SETTLE_S`` after it to the hold's end are the tare. Every tick
 copies the latest sample (:class:`cutctl.ft.source.SampleLog`); a sample older than
 ``STALL_S`` (0.4 s) stops the robot (exit 3, partial log). After the motion

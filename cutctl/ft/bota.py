@@ -7,8 +7,9 @@ at ~270 Hz without hardware), then configured and activated. The reader thread b
 ``read_frame_blocking`` and publishes each new frame (a new device ``timestamp``): the
 sequence is cutctl's count of frames (the driver has none of its own), the receive time
 ``time.monotonic_ns`` when the frame was read, the wrench (``force``, ``torque``) in N
-and N m. A frame flagged invalid ends the stream (the run stops). Bias: the driver's
-``tare``.
+and N m. A frame flagged invalid ends the stream (the run stops). No bias command: the
+driver's ``tare`` works only while it is inactive (not streaming), so the tare at the
+hover pose is cutctl's alone.
 """
 
 from __future__ import annotations
@@ -71,8 +72,8 @@ class BotaSource(ForceSource):
             self._publish(sequence, now, (float(f[0]), float(f[1]), float(f[2]),
                                           float(m[0]), float(m[1]), float(m[2])))
 
-    def _bias(self) -> None:
-        self._driver.tare()
+    def _bias(self) -> bool:
+        return False  # bota-driver tares only while inactive: cutctl's tare alone
 
     def _close(self) -> None:
         if self._driver is not None:
@@ -85,5 +86,7 @@ class BotaSource(ForceSource):
         section = super().report()
         section.update({"expected_timestep_us": self.timestep_us,
                         "invalid_frames": self.invalid_frames,
-                        "lost": None, "lost_note": "bota-driver reports no sequence"})
+                        "lost": None, "lost_note": "bota-driver reports no sequence",
+                        "bias_note": "no bias while streaming (bota-driver tares only "
+                                     "inactive): cutctl's tare at the hover pose"})
         return section

@@ -94,8 +94,9 @@ class NetFtSource(ForceSource):
         if not self._stopping.is_set():
             raise ForceSensorError("the RDT stream ended")
 
-    def _bias(self) -> None:
-        self._client.bias()
+    def _bias(self) -> bool:
+        self._client.bias()  # RDT 0x0042
+        return True
 
     def _close(self) -> None:
         if self._client is not None:

@@ -43,7 +43,7 @@ class ForceSource:
 
     Subclasses implement :meth:`_open` (connect, before the thread), :meth:`_read_loop`
     (the thread's body: publish with :meth:`_publish` until ``self._stopping``),
-    :meth:`_bias` (in the reader thread) and :meth:`_close`, and may extend
+    :meth:`_bias` (in the reader thread; True if a bias was sent) and :meth:`_close`, and may extend
     :meth:`report`.
     """
 
@@ -115,8 +115,8 @@ class ForceSource:
         self.received += 1
         if self.bias_requested.is_set():
             self.bias_requested.clear()
-            self._bias()
-            self.bias_sent += 1
+            if self._bias():
+                self.bias_sent += 1
 
     def _guarded_loop(self) -> None:
         try:
@@ -133,7 +133,8 @@ class ForceSource:
     def _read_loop(self) -> None:
         raise NotImplementedError
 
-    def _bias(self) -> None:
+    def _bias(self) -> bool:
+        """Bias the sensor now; False where the driver cannot while streaming."""
         raise NotImplementedError
 
     def _close(self) -> None:

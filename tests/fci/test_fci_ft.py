@@ -35,6 +35,8 @@ from cutctl.spatial import matrix_to_quaternion
 from cutctl.trajectory import Trajectory, save_trajectory
 from tests.ft.double_process import rdt_double
 
+from .conftest import short_trajectory
+
 ROBOT_FLAGS = ("--robot-model", "fr3", "--no-realtime", "--yes", "--no-plots", "--quiet")
 CPF = 1_000_000.0
 
@@ -119,6 +121,31 @@ def test_netft_force_is_the_streamed_profile_through_tare_and_frames(
     assert np.all(log["ft_age_s"] >= 0) and np.all(log["ft_age_s"] < ft["stall_limit_s"])
     assert log["in_tissue"].sum() > 500
     assert main(["features", str(out / "log.npz"), "-o", str(tmp_path / "features.json")]) == 0
+
+
+def test_bota_dummy_sensor_on_franky_sim(franky_sim_host: str, tmp_path: Path) -> None:
+    """bota-driver's dummy sensor (~270 Hz, slower than the ticks) through the same run."""
+    config = tmp_path / "bota.json"
+    config.write_text(json.dumps({"driver_config": {
+        "product_name": "BFT-DUMMY-DUMMY-DUMMY", "serial_number": "SN0",
+        "communication_interface_name": "Bota_Dummy", "communication_interface_params": {},
+        "sensor_operation_params": {"app_mode": 2, "app_submode": 7},
+        "driver_operation_params": {"runtime_verbosity": False}}}))
+    out = tmp_path / "run"
+    code = main(["execute", str(short_trajectory(tmp_path / "short.npz", 1.0)), "--out",
+                 str(out), "--robot", franky_sim_host, *ROBOT_FLAGS, "--ft", f"bota:{config}"])
+    report = json.loads((out / "report.json").read_text())
+    assert code == 0, report["error"]
+    ft = report["execution"]["ft"]
+    assert ft["source"] == "bota" and not ft["coarse"] and ft["bias_commands_sent"] == 0
+    assert ft["tare"]["done"] and ft["tare"]["ticks"] > 100
+    log = _load(out / "log.npz")
+    # The log's force is the raw wrench minus the tare (no mount given: the blade axes).
+    tare = np.asarray(ft["tare"]["wrench_sensor_frame"])
+    np.testing.assert_allclose(log["force"], log["ft_raw"][:, :3] - tare[:3], atol=1e-9)
+    steps = np.diff(log["ft_sequence"])
+    assert np.all(steps >= 0) and steps.sum() > 0  # new frames arrive, in order
+    assert np.all(log["ft_age_s"] >= 0) and np.all(log["ft_age_s"] < ft["stall_limit_s"])
 
 
 def test_a_sensor_killed_mid_cut_stops_the_robot(franky_sim_host: str, tmp_path: Path,
