@@ -381,13 +381,15 @@ class FciExecutor:
         q = session.q[excision].copy()
         m = len(q)
         pose = np.empty((m, 7))
+        rotations = np.empty((m, 3, 3))
         data = self.panda.model.createData()
         for k in range(m):
-            position, rotation = self.panda.blade_pose_phantom(q[k], data)
+            position, rotations[k] = self.panda.blade_pose_phantom(q[k], data)
             pose[k, :3] = position
-            pose[k, 3:] = matrix_to_quaternion(rotation)
-        force, torque = wrench_at_mount_in_blade(self.panda, q, session.wrench[excision],
-                                                 stiffness_frame)
+            pose[k, 3:] = matrix_to_quaternion(rotations[k])
+        if session.ft is None:  # the robot's estimate (with an F/T sensor: below)
+            force, torque = wrench_at_mount_in_blade(self.panda, q, session.wrench[excision],
+                                                     stiffness_frame)
         before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
         extra = {"command_success_rate": session.success_rate[excision].copy()}
         torque_mode = self.settings.control == "torque"
@@ -395,7 +397,7 @@ class FciExecutor:
                                   "ft": franka_estimate_report(self.force)}
         if session.ft is not None:  # the F/T sensor's wrench replaces the estimate
             force, torque, ft_extra, report["ft"] = session.ft.finish(
-                self.panda, session.q[:end], excision, session.ticks)
+                self.panda, session.q[:end], excision, session.ticks, rotations)
             extra.update(ft_extra)
         if torque_mode:
             # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited

@@ -70,7 +70,8 @@ class ForceRun:
         assert self.log is not None
         return self.log.record
 
-    def finish(self, panda: PandaModel, q: FloatArray, excision: slice, ticks: int
+    def finish(self, panda: PandaModel, q: FloatArray, excision: slice, ticks: int,
+               excision_rotations: FloatArray
                ) -> tuple[FloatArray, FloatArray, dict[str, np.ndarray], dict[str, Any]]:
         """Force, torque, log keys and report section of the excision ticks.
 
@@ -79,6 +80,7 @@ class ForceRun:
             q: (>= excision.stop, 7) the session's measured q.
             excision: The excision's ticks in the session.
             ticks: Ticks filled (a run stopped early: fewer).
+            excision_rotations: (excision ticks, 3, 3) R_PB there (the executor's).
         """
         log = self.log
         assert log is not None
@@ -86,8 +88,9 @@ class ForceRun:
         stop = max(excision.stop, start)
         rotations = np.empty((stop - start, 3, 3))
         data = panda.model.createData()
-        for i, k in enumerate(range(start, stop)):
+        for i, k in enumerate(range(start, excision.start)):  # the hold at the hover pose
             rotations[i] = panda.blade_pose_phantom(q[k], data)[1]
+        rotations[excision.start - start:] = excision_rotations
         settle = round(TARE_SETTLE_S / CONTROL_PERIOD_S)
         tare = slice(settle, excision.start - start) if self.setup.tare else slice(0, 0)
         force, torque, offset = external_wrench_in_blade(

@@ -179,9 +179,9 @@ def test_a_sensor_killed_mid_cut_stops_the_robot(franky_sim_host: str, tmp_path:
         code = main(["execute", str(trajectory), "--out", str(out), "--robot", franky_sim_host,
                      *ROBOT_FLAGS, "--ft", spec])
         ended = time.monotonic()
-    assert killed, "the run ended before the sensor was killed"
-    assert code == 3 and ended - killed[0] < 3.0, ended - killed[0]
     report = json.loads((out / "report.json").read_text())
+    assert killed, f"the run ended before the sensor was killed: {report['error']}"
+    assert code == 3 and ended - killed[0] < 3.0, ended - killed[0]
     assert report["status"] == "failed" and "force sensor" in report["error"]
     log = _load(out / "log.npz")
     m = len(log["t"])
