@@ -701,9 +701,11 @@ def execution_report(run: CheckedRun, stage: ExecutorStage) -> ExecutionResult:
 
 
 def _record_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
-    """The executed part of log.npz: q, qd, tau, pose_sim, force, torque, in_tissue."""
+    """The executed part of log.npz: q, qd, tau, pose_sim, force, torque, in_tissue, and
+    the F/T sensor keys of a robot run that had one."""
     return {"q": record.q, "qd": record.qd, "tau": record.tau, "pose_sim": record.pose_sim,
-            "force": record.force, "torque": record.torque, "in_tissue": record.in_tissue}
+            "force": record.force, "torque": record.torque, "in_tissue": record.in_tissue,
+            **_ft_log(record)}
 
 
 def _scene_section(config: SceneConfig) -> dict[str, Any]:
@@ -711,6 +713,13 @@ def _scene_section(config: SceneConfig) -> dict[str, Any]:
     return {"file": config.source, "phantom_position_m": config.phantom_position.tolist(),
             "phantom_yaw_deg": float(np.degrees(config.phantom_yaw)),
             "home_solved": config.home_solved}
+
+
+def _ft_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
+    """A robot run's F/T sensor keys (``outputs.FT_LOG_KEYS``), where it had a sensor."""
+    from cutctl.execute.outputs import FT_LOG_KEYS
+
+    return {key: record.extra[key] for key in FT_LOG_KEYS if key in record.extra}
 
 
 def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[str, Any]:
@@ -734,4 +743,7 @@ def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[s
         "in_tissue_s": float(in_tissue.sum() * CONTROL_PERIOD_S),
         "tissue_model": record.report.get("tissue_model"),
     }
+    if "ft" in record.report:  # a robot run: which force source (cutctl.fci.force)
+        force["source"] = record.report["ft"].get("source")
+        force["coarse"] = record.report["ft"].get("coarse")
     return {"execution": execution, "force": force}
