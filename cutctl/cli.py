@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "execute": ("cutctl.execute.command", "execute a blade trajectory (simulation or a Franka)"),
     "check": ("cutctl.execute.check", "dry run: plan, IK and every check made before motion"),
     "place": ("cutctl.execute.place", "find where the phantom should stand for a trajectory"),
+    "register": ("cutctl.fci.register", "find the phantom's pose by touching marks with the blade"),
     "features": ("cutctl.forces.command", "force features of an execution log (model F)"),
     "bo": ("cutctl.optimise.command", "Bayesian optimisation of rho for a force objective"),
     "sweep": ("cutctl.optimise.command", "execute and score a grid of rho x seeds"),

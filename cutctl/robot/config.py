@@ -216,7 +216,12 @@ class SceneConfig:
 
 
 SCENE_KEYS = {"phantom": ("position", "size", "yaw_deg"), "table": ("height",),
-              "home": ("q",)}
+              "home": ("q",),
+              # Written by `cutctl register` (the touched points and the fit): provenance,
+              # not read by the placement.
+              "registration": ("host", "robot_model", "captured_utc", "marks",
+                               "points_phantom", "points_robot", "q", "residual_rms_mm",
+                               "rigid_residual_rms_mm", "tilt_deg")}
 
 
 def load_scalpel_config(path: Path | None = None) -> ScalpelConfig:
@@ -243,7 +248,8 @@ def load_scene_config(path: Path | str | None = None) -> SceneConfig:
     ``[phantom] position`` (3 numbers [m]), ``size`` (3 positive numbers [m]) and
     ``yaw_deg`` (optional, [deg], default 0), ``[table] height`` [m] (at or below the
     phantom's bottom face), ``[home] q`` (optional: 7 angles [rad] inside the Franka
-    ranges). Unknown tables or keys are refused too (a misspelt ``yaw`` would otherwise
+    ranges), ``[registration]`` (optional: what ``cutctl register`` measured, not read
+    here). Unknown tables or keys are refused too (a misspelt ``yaw`` would otherwise
     be silently ignored).
 
     Raises:
