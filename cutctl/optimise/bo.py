@@ -33,6 +33,18 @@ Failed evaluations (execution refused, too little force data) stay in the GP
 with the worst successful value observed so far (0 while there is none), so
 the search moves away from them instead of proposing the same rho again.
 
+Robot runs (:mod:`cutctl.optimise.robot`) add two kinds of record
+(:mod:`cutctl.optimise.journal` roles). An **aborted** trial (a fault, Ctrl-C, the
+operator's skip) is journaled as failed and never given to the GP: it says nothing
+about rho, and the same rho may be proposed again with the next seed. A **rejected**
+candidate is one whose generated trajectory fails the pre-motion checks (``screen``,
+``cutctl check``'s): it is journaled, and every rho within ``EXCLUSION_RADIUS`` = 0.1
+of it is removed from the acquisition's domain (log EI = −∞ there), so BO never
+proposes a rho whose plan was refused (the check's outcome depends on the seed's
+sawing, so a neighbourhood is excluded, not a point). Neither counts towards
+``iterations``; after ``MAX_REJECTIONS`` = 50 rejections (dry runs of seconds each; 50
+radii cover 10 units of rho, the whole interval) the run stops.
+
 Every completed evaluation goes to the journal at once; ``resume=True``
 reloads it and continues with evaluation ``len(journal)``. Because a proposal
 is a deterministic function of the journaled (rho, value, status) only, a
@@ -52,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from cutctl.errors import InputError
+from cutctl.errors import ExecutionRefused, InputError
 from cutctl.optimise.acquisition import (
     EPSILON,
     log_expected_improvement,
@@ -60,6 +72,8 @@ from cutctl.optimise.acquisition import (
 )
 from cutctl.optimise.gp import LENGTH_SCALE, NOISE_VARIANCE, GaussianProcess
 from cutctl.optimise.journal import (
+    ROLE_REJECTED,
+    ROLE_TRIAL,
     STATUS_FAILED,
     STATUS_OK,
     Journal,
@@ -67,6 +81,9 @@ from cutctl.optimise.journal import (
     make_header,
 )
 from cutctl.skill.rho import RHO_MAX, RHO_MIN
+
+EXCLUSION_RADIUS = 0.1  # [units of rho] domain removed about a rejected candidate
+MAX_REJECTIONS = 50  # rejected candidates after which a run stops (each: one dry run)
 
 
 @dataclass(frozen=True)
@@ -136,6 +153,8 @@ class Evaluation:
         reason: Why it failed.
         raw: Raw features (may be empty, e.g. for synthetic objectives).
         z: z-scored features.
+        role: ``ROLE_TRIAL``, or ``ROLE_ABORTED`` for a trial stopped before its end
+            (failed; never given to the GP).
     """
 
     status: str
@@ -143,6 +162,7 @@ class Evaluation:
     reason: str | None = None
     raw: Mapping[str, float] = field(default_factory=dict)
     z: Mapping[str, float] = field(default_factory=dict)
+    role: str = ROLE_TRIAL
 
     @classmethod
     def success(cls, value: float, raw: Mapping[str, float] | None = None,
@@ -151,12 +171,14 @@ class Evaluation:
         return cls(STATUS_OK, float(value), None, dict(raw or {}), dict(z or {}))
 
     @classmethod
-    def failure(cls, reason: str) -> Evaluation:
-        """A failed evaluation."""
-        return cls(STATUS_FAILED, None, reason)
+    def failure(cls, reason: str, role: str = ROLE_TRIAL) -> Evaluation:
+        """A failed evaluation (``role``: ``ROLE_ABORTED`` for an aborted trial)."""
+        return cls(STATUS_FAILED, None, reason, role=role)
 
 
 Evaluator = Callable[[float, int], Evaluation]
+# (rho, seed) -> None when the candidate's plan passes the pre-motion checks, else why not.
+Screen = Callable[[float, int], "str | None"]
 
 
 @dataclass(frozen=True)
@@ -209,7 +231,9 @@ def trial_seed(base_seed: int, index: int) -> int:
 
 
 def gp_training_data(records: Sequence[JournalRecord]) -> tuple[np.ndarray, np.ndarray]:
-    """(rho, y) for the GP: failed evaluations get the worst successful value (0 if none)."""
+    """(rho, y) for the GP: failed evaluations get the worst successful value (0 if none);
+    aborted trials and rejected candidates are left out."""
+    records = [r for r in records if r.is_trial]
     ok_values = [r.value for r in records if r.ok and r.value is not None]
     fill = min(ok_values) if ok_values else 0.0
     x = np.array([r.rho for r in records], dtype=np.float64)
@@ -219,32 +243,68 @@ def gp_training_data(records: Sequence[JournalRecord]) -> tuple[np.ndarray, np.n
 
 
 def fit_gp(records: Sequence[JournalRecord], settings: BOSettings) -> GaussianProcess | None:
-    """GP on the evaluations so far (None when there are none)."""
-    if not records:
+    """GP on the trials so far (None when there are none)."""
+    if not any(r.is_trial for r in records):
         return None
     x, y = gp_training_data(records)
     return GaussianProcess(x, y, settings.length_scale, settings.noise_variance)
 
 
+def excluded_mask(rho: np.ndarray, records: Sequence[JournalRecord]) -> np.ndarray:
+    """True where ``rho`` lies within ``EXCLUSION_RADIUS`` of a rejected candidate."""
+    rejected = np.array([r.rho for r in records if r.role == ROLE_REJECTED])
+    if rejected.size == 0:
+        return np.zeros(np.shape(rho), dtype=bool)
+    distance = np.abs(np.asarray(rho, dtype=np.float64)[..., None] - rejected)
+    return np.asarray(np.any(distance <= EXCLUSION_RADIUS, axis=-1))
+
+
 def propose_next(records: Sequence[JournalRecord], settings: BOSettings) -> float:
-    """The rho of the next evaluation, a deterministic function of ``records``."""
+    """The rho of the next evaluation, a deterministic function of ``records``.
+
+    Before any trial: ``first_rho``, or, when a rejection excluded it, the smallest grid
+    point still in the domain. Then the EI maximiser over the domain.
+
+    Raises:
+        ExecutionRefused: rejections have excluded the whole domain.
+    """
     gp = fit_gp(records, settings)
     if gp is None:
-        return settings.first_rho
-    best = gp.normalise(gp.y_best)
+        if not excluded_mask(np.array([settings.first_rho]), records)[0]:
+            return settings.first_rho
 
-    def log_ei(rho: np.ndarray) -> np.ndarray:
-        mean, std = gp.predict_normalised(rho)
-        return log_expected_improvement(mean, std, best, settings.epsilon)
+        def log_prior(rho: np.ndarray) -> np.ndarray:  # flat: the first point left wins
+            return np.where(rho >= settings.first_rho, 0.0, -1.0)
 
-    return maximise_on_interval(log_ei, settings.rho_min, settings.rho_max,
-                                settings.grid_points)
+        objective = log_prior
+    else:
+        best = gp.normalise(gp.y_best)
+
+        def log_ei(rho: np.ndarray) -> np.ndarray:
+            mean, std = gp.predict_normalised(rho)
+            return log_expected_improvement(mean, std, best, settings.epsilon)
+
+        objective = log_ei
+
+    def in_domain(rho: np.ndarray) -> np.ndarray:
+        return np.where(excluded_mask(rho, records), -np.inf, objective(rho))
+
+    with np.errstate(invalid="ignore"):  # Brent's steps at the domain's -inf edges
+        rho = maximise_on_interval(in_domain, settings.rho_min, settings.rho_max,
+                                   settings.grid_points)
+    if excluded_mask(np.array([rho]), records)[0]:
+        raise ExecutionRefused(f"no rho in [{settings.rho_min:g}, {settings.rho_max:g}] is "
+                               "left whose plan passes check (every candidate rejected)",
+                               {"stage": "check"})
+    return rho
 
 
 def best_record(records: Sequence[JournalRecord]) -> JournalRecord | None:
     """Successful evaluation with the largest value (the earliest on ties)."""
     best: JournalRecord | None = None
     for record in records:
+        if not record.is_trial:
+            continue
         if record.ok and record.value is not None and (best is None or record.value > (
                 best.value if best.value is not None else -math.inf)):
             best = record
@@ -268,9 +328,15 @@ def recommend(gp: GaussianProcess, settings: BOSettings) -> PosteriorPoint:
     return posterior_at(gp, rho)
 
 
+def trial_count(records: Sequence[JournalRecord]) -> int:
+    """Evaluations that count towards ``iterations`` (neither aborted nor rejected)."""
+    return sum(r.is_trial for r in records)
+
+
 def run_bo(evaluate: Evaluator, settings: BOSettings, journal_path: str | Path,
            config: Mapping[str, Any] | None = None, resume: bool = False,
-           on_record: Callable[[JournalRecord, int], None] | None = None) -> BOResult:
+           on_record: Callable[[JournalRecord, int], None] | None = None,
+           screen: Screen | None = None) -> BOResult:
     """Run (or resume) Bayesian optimisation of rho.
 
     Args:
@@ -282,6 +348,8 @@ def run_bo(evaluate: Evaluator, settings: BOSettings, journal_path: str | Path,
             objective, the trial settings).
         resume: Continue the journal at ``journal_path`` if it exists.
         on_record: Called after each new evaluation with (record, total).
+        screen: Pre-motion checks of a candidate (robot runs): a reason rejects it
+            (journaled, excluded from the domain, not evaluated).
 
     Returns:
         The run's result.
@@ -297,11 +365,23 @@ def run_bo(evaluate: Evaluator, settings: BOSettings, journal_path: str | Path,
     with journal:
         records = journal.records
         _check_sequence(records, settings, path)
-        while len(records) < settings.iterations:
+        while trial_count(records) < settings.iterations:
             index = len(records)
             rho = propose_next(records, settings)
             seed = trial_seed(settings.seed, index)
             start = time.perf_counter()
+            rejection = None if screen is None else screen(rho, seed)
+            if rejection is not None:
+                record = JournalRecord(index, rho, seed, STATUS_FAILED, rejection, None, {}, {},
+                                       time.perf_counter() - start, ROLE_REJECTED)
+                journal.append(record)
+                evaluated_now += 1
+                if on_record is not None:
+                    on_record(record, settings.iterations)
+                if sum(r.role == ROLE_REJECTED for r in records) >= MAX_REJECTIONS:
+                    raise ExecutionRefused(f"{MAX_REJECTIONS} candidates rejected by check; "
+                                           f"the last: {rejection}", {"stage": "check"})
+                continue
             outcome = evaluate(rho, seed)
             wall = time.perf_counter() - start
             value = outcome.value
@@ -311,7 +391,8 @@ def run_bo(evaluate: Evaluator, settings: BOSettings, journal_path: str | Path,
                 status, value, reason = STATUS_FAILED, None, "objective value is not finite"
             record = JournalRecord(index, rho, seed, status, reason,
                                    value if status == STATUS_OK else None,
-                                   dict(outcome.raw), dict(outcome.z), wall)
+                                   dict(outcome.raw), dict(outcome.z), wall,
+                                   outcome.role if status == STATUS_FAILED else ROLE_TRIAL)
             journal.append(record)
             evaluated_now += 1
             if on_record is not None:

@@ -7,6 +7,11 @@
 
     TRIAL OPTIONS: --model FILE --nominal FILE --ik pinocchio|mink
                    --tissue cutting|viscoelastic|none --tissue-config FILE
+                   [--robot HOST ROBOT FLAGS of execute] [--unattended]
+                   [--allow-estimate (bo)]
+
+With ``--robot`` every trial is ``cutctl execute --robot`` on the Franka, one at a
+time, after a prompt (:mod:`cutctl.optimise.robot`).
 
 Every argument is checked before anything is written; a bad one is an
 InputError (exit 2).
@@ -18,7 +23,7 @@ import argparse
 import importlib.util
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cutctl.errors import InputError
 from cutctl.optimise.bo import BOResult, BOSettings, run_bo
@@ -27,6 +32,9 @@ from cutctl.optimise.journal import JOURNAL_NAME, JournalRecord
 from cutctl.optimise.objectives import FEATURE_NAMES, VALID_FORMS, parse_objective
 from cutctl.optimise.provenance import input_digests
 from cutctl.optimise.trial import TrialSettings, objective_evaluator
+
+if TYPE_CHECKING:
+    from cutctl.optimise.robot import RobotTrial
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
@@ -58,6 +66,9 @@ def register(subparsers: Any) -> None:
                          "interpolates the samples; the features are noisy across seeds, "
                          "and e.g. 0.3 lets the posterior mean average them)")
     _add_trial_arguments(bo)
+    from cutctl.optimise.robot import add_robot_trial_arguments
+
+    add_robot_trial_arguments(bo, estimate_flag=True)
     bo.add_argument("--out", default="bo_out", help="output directory (default bo_out)")
     bo.add_argument("--resume", action="store_true",
                     help="continue the run journaled in --out without repeating evaluations")
@@ -78,6 +89,7 @@ def register(subparsers: Any) -> None:
                        help="run on Ray: 'local' starts one with --workers CPUs, "
                             "otherwise the address of a running cluster")
     _add_trial_arguments(sweep)
+    add_robot_trial_arguments(sweep, estimate_flag=False)
     sweep.add_argument("--out", default="sweep_out", help="output directory (default sweep_out)")
     sweep.add_argument("--resume", action="store_true",
                        help="skip trials already in the journal in --out")
@@ -148,8 +160,23 @@ def _journal_path(out: str, resume: bool) -> Path:
     return path
 
 
+def _robot_trial(args: argparse.Namespace, settings: TrialSettings,
+                 precheck: bool) -> RobotTrial | None:
+    """The robot trial of ``--robot`` (None: simulated trials)."""
+    if args.robot is None:
+        return None
+    from cutctl.optimise.robot import RobotTrial, forwarded_robot_argv
+
+    return RobotTrial(out=Path(args.out), robot_argv=tuple(forwarded_robot_argv(args)),
+                      robot_model=args.robot_model, unattended=args.unattended,
+                      precheck=precheck, settings=settings)
+
+
 def bo_command(args: argparse.Namespace) -> int:
     """Handler of ``cutctl bo``."""
+    from cutctl.optimise.robot import check_robot_trial_arguments
+
+    check_robot_trial_arguments(args, "bo")
     objective = parse_objective(args.objective, target=args.target)
     if not math.isfinite(args.epsilon):
         raise InputError(f"--epsilon {args.epsilon} is not finite")
@@ -160,7 +187,9 @@ def bo_command(args: argparse.Namespace) -> int:
     trial_settings = _trial_settings(args)
     journal = _journal_path(args.out, args.resume)
     _require_chain()
-    evaluate = objective_evaluator(objective, trial_settings)
+    robot = _robot_trial(args, trial_settings, precheck=False)  # BO screens candidates
+    evaluate = (objective_evaluator(objective, trial_settings) if robot is None
+                else objective_evaluator(objective, trial_settings, trial_fn=robot))
 
     def report(record: JournalRecord, total: int) -> None:
         value = "-" if record.value is None else f"{record.value:.5g}"
@@ -170,9 +199,10 @@ def bo_command(args: argparse.Namespace) -> int:
               f"[{record.wall_s:.1f} s]", flush=True)
 
     config = {"objective": objective.describe(), "trial": trial_settings.to_json(),
-              "inputs": input_digests(trial_settings)}
+              "inputs": input_digests(trial_settings),
+              **({} if robot is None else {"robot": robot.describe()})}
     result = run_bo(evaluate, settings, journal, config=config, resume=args.resume,
-                    on_record=report)
+                    on_record=report, screen=None if robot is None else robot.screen)
     from cutctl.optimise.outputs import write_bo_outputs
 
     written = write_bo_outputs(args.out, result, settings, objective,
@@ -217,6 +247,7 @@ def _bo_summary(result: BOResult, spec: str, resumed: bool, settings: BOSettings
 
 def sweep_command(args: argparse.Namespace) -> int:
     """Handler of ``cutctl sweep``."""
+    from cutctl.optimise.robot import check_robot_trial_arguments
     from cutctl.optimise.sweep import (
         correlation_table_text,
         import_ray,
@@ -225,6 +256,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         run_sweep,
     )
 
+    check_robot_trial_arguments(args, "sweep")
     rhos = parse_rho_grid(args.rho)
     make_tasks(rhos, args.seeds)  # validates --seeds
     if args.workers is not None and args.workers < 1:
@@ -238,9 +270,14 @@ def sweep_command(args: argparse.Namespace) -> int:
     trial_settings = _trial_settings(args)
     journal = _journal_path(args.out, args.resume)
     _require_chain()
-    records = run_sweep(rhos, args.seeds, journal, trial_settings, backend=backend,
-                        workers=args.workers, ray_address=(args.ray or "local").strip(),
-                        resume=args.resume, progress=not args.no_progress)
+    robot = _robot_trial(args, trial_settings, precheck=True)
+    if robot is not None:  # one trial at a time, in this process, between prompts
+        records = run_sweep(rhos, args.seeds, journal, trial_settings, backend="serial",
+                            trial_fn=robot, resume=args.resume, progress=False)
+    else:
+        records = run_sweep(rhos, args.seeds, journal, trial_settings, backend=backend,
+                            workers=args.workers, ray_address=(args.ray or "local").strip(),
+                            resume=args.resume, progress=not args.no_progress)
     from cutctl.optimise.outputs import write_sweep_outputs
 
     reference = None if args.no_plots else _plot_reference()

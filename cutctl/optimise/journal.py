@@ -12,7 +12,12 @@ Format: UTF-8 text, one JSON object per line.
   completes and then flushed and fsync'ed: ``{"type": "evaluation", "index": i,
   "rho": …, "seed": …, "status": "ok" | "failed", "reason": str | null,
   "value": float | null, "raw": {feature: value}, "z": {feature: value},
-  "wall_s": …}``.
+  "wall_s": …}``, and on robot runs (``--robot``) an optional ``"role"``: absent or
+  ``"trial"`` for an evaluation the GP sees; ``"aborted"`` for a trial stopped by a
+  fault, Ctrl-C or the operator (``s`` at the prompt, ``no`` at the confirmation): a
+  failed record that no GP is given and no iteration count includes; ``"rejected"`` for
+  a BO candidate whose plan failed ``check`` before anything moved: excluded from the
+  acquisition's domain (:mod:`cutctl.optimise.bo`), not a trial.
 
 Loading tolerates a truncated last line (a write killed part-way: the line has
 no final newline or is not valid JSON) by dropping it; re-opening for append
@@ -36,6 +41,10 @@ JOURNAL_NAME = "journal.jsonl"  # file name of the journal in a run's --out dire
 JOURNAL_VERSION = 1
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
+ROLE_TRIAL = "trial"  # an evaluation the GP sees (the default; not written)
+ROLE_ABORTED = "aborted"  # a trial stopped before its end: failed, never given to the GP
+ROLE_REJECTED = "rejected"  # a candidate refused by check before motion: not a trial
+ROLES = (ROLE_TRIAL, ROLE_ABORTED, ROLE_REJECTED)
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,7 @@ class JournalRecord:
         raw: Raw features.
         z: z-scored features.
         wall_s: Wall time of the evaluation [s].
+        role: ``ROLE_TRIAL``, ``ROLE_ABORTED`` or ``ROLE_REJECTED`` (module docstring).
     """
 
     index: int
@@ -64,29 +74,42 @@ class JournalRecord:
     raw: Mapping[str, float] = field(default_factory=dict)
     z: Mapping[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
+    role: str = ROLE_TRIAL
 
     @property
     def ok(self) -> bool:
         """True when the evaluation succeeded."""
         return self.status == STATUS_OK
 
+    @property
+    def is_trial(self) -> bool:
+        """True for an evaluation the GP sees (neither aborted nor rejected)."""
+        return self.role == ROLE_TRIAL
+
     def to_json(self) -> dict[str, Any]:
-        """JSON-able dict (non-finite numbers become null)."""
-        return {"type": "evaluation", "index": self.index, "rho": self.rho, "seed": self.seed,
-                "status": self.status, "reason": self.reason, "value": _finite(self.value),
-                "raw": {k: _finite(v) for k, v in self.raw.items()},
-                "z": {k: _finite(v) for k, v in self.z.items()}, "wall_s": self.wall_s}
+        """JSON-able dict (non-finite numbers become null; ``role`` only when not a trial)."""
+        obj: dict[str, Any] = {
+            "type": "evaluation", "index": self.index, "rho": self.rho, "seed": self.seed,
+            "status": self.status, "reason": self.reason, "value": _finite(self.value),
+            "raw": {k: _finite(v) for k, v in self.raw.items()},
+            "z": {k: _finite(v) for k, v in self.z.items()}, "wall_s": self.wall_s}
+        if self.role != ROLE_TRIAL:
+            obj["role"] = self.role
+        return obj
 
     @classmethod
     def from_json(cls, obj: Mapping[str, Any]) -> JournalRecord:
         """Inverse of :meth:`to_json` (null numbers become NaN in the feature dicts)."""
         value = obj.get("value")
+        role = str(obj.get("role", ROLE_TRIAL))
+        if role not in ROLES:
+            raise ValueError(f"unknown role {role!r}")
         return cls(index=int(obj["index"]), rho=float(obj["rho"]), seed=int(obj["seed"]),
                    status=str(obj["status"]), reason=obj.get("reason"),
                    value=None if value is None else float(value),
                    raw={k: _nan_if_none(v) for k, v in obj.get("raw", {}).items()},
                    z={k: _nan_if_none(v) for k, v in obj.get("z", {}).items()},
-                   wall_s=float(obj.get("wall_s", 0.0)))
+                   wall_s=float(obj.get("wall_s", 0.0)), role=role)
 
 
 def make_header(kind: str, config: Mapping[str, Any]) -> dict[str, Any]:

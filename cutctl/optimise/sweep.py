@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from cutctl.errors import InputError
+from cutctl.errors import ExecutionRefused, InputError
 from cutctl.optimise.journal import (
     STATUS_FAILED,
     Journal,
@@ -212,7 +212,7 @@ def describe_trial_function(trial_fn: TrialFunction) -> str:
 def trial_record(task: Task, result: TrialResult) -> JournalRecord:
     """The journal record of one completed trial of the grid."""
     return JournalRecord(task.index, task.rho, task.seed, result.status, result.reason, None,
-                         dict(result.raw), dict(result.z), float(result.wall_s))
+                         dict(result.raw), dict(result.z), float(result.wall_s), result.role)
 
 
 def _progress_bar(total: int, initial: int, enabled: bool) -> Any:
@@ -266,10 +266,12 @@ def run_trials(jobs: Sequence[tuple[Task, TrialSettings]], trial_fn: TrialFuncti
 
 def _guarded_call(trial_fn: TrialFunction, rho: float, seed: int,
                   settings: TrialSettings) -> TrialResult:
-    """Run one trial; an unexpected exception becomes a failed trial (InputError stops)."""
+    """Run one trial; an unexpected exception becomes a failed trial (InputError stops, and
+    so does ExecutionRefused: the simulated chain returns its refusals as failed trials, a
+    robot trial raises one only when the robot is unreachable or not ready)."""
     try:
         return trial_fn(rho, seed, settings)
-    except InputError:
+    except (InputError, ExecutionRefused):
         raise
     except Exception as exc:  # the sweep goes on: record it with its reason
         message = str(exc).splitlines()[0] if str(exc) else ""

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from cutctl.errors import ExecutionRefused, NotEnoughDataError, SolverError
 from cutctl.optimise.bo import Evaluation, Evaluator
-from cutctl.optimise.journal import STATUS_FAILED, STATUS_OK
+from cutctl.optimise.journal import ROLE_TRIAL, STATUS_FAILED, STATUS_OK
 from cutctl.optimise.objectives import Features, Objective
 
 if TYPE_CHECKING:
@@ -67,6 +67,8 @@ class TrialResult:
         raw: Raw features (empty when failed).
         z: z-scored features (empty when failed).
         wall_s: Wall time of the trial [s].
+        role: ``ROLE_TRIAL``, or on a robot ``ROLE_ABORTED`` (stopped before its end) or
+            ``ROLE_REJECTED`` (its plan failed check; nothing moved).
     """
 
     rho: float
@@ -76,6 +78,7 @@ class TrialResult:
     raw: Mapping[str, float] = field(default_factory=dict)
     z: Mapping[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
+    role: str = ROLE_TRIAL
 
     @property
     def ok(self) -> bool:
@@ -179,7 +182,7 @@ def objective_evaluator(objective: Objective, settings: TrialSettings,
     def evaluate(rho: float, seed: int) -> Evaluation:
         result = trial_fn(rho, seed, settings)
         if not result.ok:
-            return Evaluation.failure(result.reason or "failed")
+            return Evaluation.failure(result.reason or "failed", result.role)
         value = objective.score(Features(result.raw, result.z))
         return Evaluation.success(value, result.raw, result.z)
 
