@@ -55,8 +55,10 @@ def register(subparsers: Any) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="SCENE",
                         help="scene TOML to write (robots/scene.toml format)")
     parser.add_argument("--mark", action="append", default=None, metavar="NAME|X,Y",
-                        help="a mark to touch, in order: A, B, C, D, O (see --help of the "
-                             "module) or X,Y in mm on the surface; repeat (default A B C)")
+                        help="a mark to touch, in order (repeat; default A B C): A the entry "
+                             "apex (-22.5, 0) mm, B the far apex (+22.5, 0), C the upper "
+                             "arc's vertex (0, +7.5), D the lower's (0, -7.5), O the centre, "
+                             "or X,Y in mm on the phantom's surface")
     parser.add_argument("--points", type=int, default=None, metavar="N",
                         help="touch the first N of A B C D O (3..5) instead of --mark")
     parser.add_argument("--scene", type=Path, default=None, metavar="BASE",

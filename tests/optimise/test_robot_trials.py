@@ -201,3 +201,20 @@ def test_a_crashed_attempt_is_kept_aside(tmp_path: Path) -> None:
     kept = first.with_name(first.name + "_attempt-1")
     assert (kept / "traj.npz").read_bytes() == b"x"
     assert trial._site() == 2  # one trial directory so far (the attempt is not counted)
+
+
+def test_screen_runs_the_pre_motion_checks(tmp_path: Path) -> None:
+    # A 2 mm thin phantom: the 3 mm deep cut goes through it, and check refuses the plan
+    # before the IK; the default 10 mm phantom passes.
+    scene = tmp_path / "thin.toml"
+    scene.write_text("[phantom]\nposition = [0.55, 0.0, 0.25]\nsize = [0.12, 0.08, 0.002]\n"
+                     "[table]\nheight = 0.248\n"
+                     "[home]\nq = [0.0, -0.4003, 0.0, -2.2957, 0.0, 1.8954, 0.7854]\n")
+    trial = _trial(tmp_path, unattended=True)
+    reason = trial.screen(5.0, 3, TrialSettings(scene=str(scene)))
+    assert reason is not None and reason.startswith("check:") and "phantom" in reason
+    saved = json.loads((tmp_path / "trials" / "rho5.0000_seed3_check" / "report.json")
+                       .read_text())
+    assert saved["status"] == "failed"
+    assert trial._site() == 1  # a rejected candidate is not a trial site
+    assert trial.screen(5.0, 3, TrialSettings()) is None
