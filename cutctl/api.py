@@ -562,7 +562,7 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
        target: float | None = None, seed: int = 0, epsilon: float = 2.0,
        noise: float | None = None, resume: bool = False, plots: bool = True,
        on_record: Callable[[JournalRecord, int], None] | None = None,
-       **trial: Any) -> Study:
+       robot_trial: Callable[[Any], Any] | None = None, **trial: Any) -> Study:
     """Bayesian optimisation of rho in [1, 10] for a force objective (``cutctl bo``).
 
     GP Matérn 2.5 (length scale 1), Expected Improvement (``epsilon`` in normalised
@@ -582,6 +582,10 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
         resume: Continue the run journaled in ``out``.
         plots: Draw the figures.
         on_record: Called with (record, total) after each evaluation.
+        robot_trial: Makes the trial that runs on a Franka from the trial settings
+            (``cutctl.optimise.robot.RobotTrial``: one ``cutctl execute --robot`` per
+            trial, after a prompt; its ``screen`` keeps candidates whose plan fails
+            ``check`` out of the acquisition); None: simulated trials.
         **trial: :func:`trial_settings` keywords (model, nominal, ik_backend, tissue,
             tissue_config, scene, realism).
 
@@ -608,11 +612,14 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
     trials = trial_settings(**trial)
     journal = _journal_path(out, resume)
     _require_chain()
+    robot = None if robot_trial is None else robot_trial(trials)
     config = {"objective": spec.describe(), "trial": trials.to_json(),
-              "inputs": input_digests(trials)}
-    result = run_bo(trials_module.objective_evaluator(spec, trials), settings, journal,
-                    config=config,
-                    resume=resume, on_record=on_record)
+              "inputs": input_digests(trials),
+              **({} if robot is None else {"robot": robot.describe()})}
+    evaluate = (trials_module.objective_evaluator(spec, trials) if robot is None
+                else trials_module.objective_evaluator(spec, trials, trial_fn=robot))
+    result = run_bo(evaluate, settings, journal, config=config, resume=resume,
+                    on_record=on_record, screen=None if robot is None else robot.screen)
     written = write_bo_outputs(out, result, settings, spec,
                                extra={"trial": trials.to_json(), "realism": trials.realism,
                                       "journal": str(journal)},
@@ -624,7 +631,8 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
 def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
           out: PathLike = "sweep_out", *,
           workers: int | None = None, ray: str | None = None, resume: bool = False,
-          plots: bool = True, progress: bool = False, **trial: Any) -> Study:
+          plots: bool = True, progress: bool = False,
+          robot_trial: Callable[[Any], Any] | None = None, **trial: Any) -> Study:
     """Trials over a rho grid x seeds 0..seeds-1, Pearson r of rho against each feature
     (``cutctl sweep``).
 
@@ -638,6 +646,8 @@ def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
         resume: Skip the trials already journaled in ``out``.
         plots: Draw the figure.
         progress: Show a progress bar.
+        robot_trial: Makes the trial that runs on a Franka from the trial settings (as
+            in :func:`bo`); the trials then run one at a time in this process.
         **trial: :func:`trial_settings` keywords.
 
     Raises:
@@ -666,9 +676,13 @@ def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
     trials = trial_settings(**trial)
     journal = _journal_path(out, resume)
     _require_chain()
-    records = run_sweep(rhos, seeds, journal, trials, backend=backend, workers=workers,
-                        ray_address=(ray or "local").strip(), resume=resume,
-                        progress=progress)
+    if robot_trial is not None:  # one trial at a time, in this process, between prompts
+        records = run_sweep(rhos, seeds, journal, trials, backend="serial",
+                            trial_fn=robot_trial(trials), resume=resume, progress=False)
+    else:
+        records = run_sweep(rhos, seeds, journal, trials, backend=backend, workers=workers,
+                            ray_address=(ray or "local").strip(), resume=resume,
+                            progress=progress)
     reference = _plot_reference() if plots else None
     table, written = write_sweep_outputs(out, records, reference, plot=plots)
     return Study(list(records), Path(out), written, correlations=table)

@@ -7,6 +7,11 @@
 
     TRIAL OPTIONS: --model FILE --nominal FILE --ik pinocchio|mink
                    --tissue cutting|viscoelastic|none --tissue-config FILE
+                   [--robot HOST ROBOT FLAGS of execute] [--unattended]
+                   [--allow-estimate (bo)]
+
+With ``--robot`` every trial is ``cutctl execute --robot`` on the Franka, one at a
+time, after a prompt (:mod:`cutctl.optimise.robot`).
 
 Thin layers over :func:`cutctl.api.bo` and :func:`cutctl.api.sweep`: every argument
 is checked there before anything is written; a bad one is an InputError (exit 2).
@@ -15,12 +20,19 @@ is checked there before anything is written; a bad one is an InputError (exit 2)
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from cutctl.optimise.bo import BOResult, BOSettings
 from cutctl.optimise.gp import NOISE_VARIANCE
 from cutctl.optimise.journal import JournalRecord
 from cutctl.optimise.objectives import FEATURE_NAMES, VALID_FORMS, parse_objective
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from cutctl.optimise.robot import RobotTrial
+    from cutctl.optimise.trial import TrialSettings
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
@@ -51,6 +63,9 @@ def register(subparsers: Any) -> None:
                          "interpolates the samples; the features are noisy across seeds, "
                          "and e.g. 0.3 lets the posterior mean average them)")
     _add_trial_arguments(bo)
+    from cutctl.optimise.robot import add_robot_trial_arguments
+
+    add_robot_trial_arguments(bo, estimate_flag=True)
     bo.add_argument("--out", default="bo_out", help="output directory (default bo_out)")
     bo.add_argument("--resume", action="store_true",
                     help="continue the run journaled in --out without repeating evaluations")
@@ -71,6 +86,7 @@ def register(subparsers: Any) -> None:
                        help="run on Ray: 'local' starts one with --workers CPUs, "
                             "otherwise the address of a running cluster")
     _add_trial_arguments(sweep)
+    add_robot_trial_arguments(sweep, estimate_flag=False)
     sweep.add_argument("--out", default="sweep_out", help="output directory (default sweep_out)")
     sweep.add_argument("--resume", action="store_true",
                        help="skip trials already in the journal in --out")
@@ -107,11 +123,30 @@ def _trial_options(args: argparse.Namespace) -> dict[str, Any]:
             "scene": args.scene, "realism": args.realism}
 
 
+def _robot_factory(args: argparse.Namespace,
+                   precheck: bool) -> Callable[[TrialSettings], RobotTrial] | None:
+    """The robot trial of ``--robot``, made from the checked trial settings (None:
+    simulated trials)."""
+    if args.robot is None:
+        return None
+
+    def make(settings: TrialSettings) -> RobotTrial:
+        from cutctl.optimise.robot import RobotTrial, forwarded_robot_argv
+
+        return RobotTrial(out=Path(args.out), robot_argv=tuple(forwarded_robot_argv(args)),
+                          robot_model=args.robot_model, unattended=args.unattended,
+                          precheck=precheck, settings=settings)
+
+    return make
+
+
 def bo_command(args: argparse.Namespace) -> int:
     """Handler of ``cutctl bo``: :func:`cutctl.api.bo` with the flags; prints each
-    evaluation and the summary."""
+    evaluation and the summary. With ``--robot`` each trial runs on the Franka."""
     from cutctl import api
+    from cutctl.optimise.robot import check_robot_trial_arguments
 
+    check_robot_trial_arguments(args, "bo")
     objective = parse_objective(args.objective, target=args.target)
 
     def report(record: JournalRecord, total: int) -> None:
@@ -124,6 +159,7 @@ def bo_command(args: argparse.Namespace) -> int:
     study = api.bo(args.objective, args.iterations, args.out, target=args.target,
                    seed=args.seed, epsilon=args.epsilon, noise=args.noise,
                    resume=args.resume, plots=not args.no_plots, on_record=report,
+                   robot_trial=_robot_factory(args, precheck=False),  # BO screens candidates
                    **_trial_options(args))
     assert study.result is not None and study.bo_settings is not None
     print(_bo_summary(study.result, objective.spec, args.resume, study.bo_settings))
@@ -163,13 +199,18 @@ def _bo_summary(result: BOResult, spec: str, resumed: bool, settings: BOSettings
 
 def sweep_command(args: argparse.Namespace) -> int:
     """Handler of ``cutctl sweep``: :func:`cutctl.api.sweep` with the flags; prints the
-    failures and the correlation table."""
+    failures and the correlation table. With ``--robot`` the trials run on the Franka,
+    one at a time, in this process."""
     from cutctl import api
+    from cutctl.optimise.robot import check_robot_trial_arguments
     from cutctl.optimise.sweep import correlation_table_text, parse_rho_grid
 
+    check_robot_trial_arguments(args, "sweep")
     study = api.sweep(args.rho, args.seeds, args.out, workers=args.workers, ray=args.ray,
                       resume=args.resume, plots=not args.no_plots,
-                      progress=not args.no_progress, **_trial_options(args))
+                      progress=not args.no_progress,
+                      robot_trial=_robot_factory(args, precheck=True),
+                      **_trial_options(args))
     records = study.records
     failed = [r for r in records if not r.ok]
     print(f"sweep: {len(records)} trials ({len(failed)} failed) over "
