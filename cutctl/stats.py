@@ -21,10 +21,12 @@ float64 input the results are numpy's bit for bit.
 
 from __future__ import annotations
 
-from typing import overload
+from typing import TypeVar, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+_ScalarT = TypeVar("_ScalarT", bound=np.generic)
 
 FloatArray = NDArray[np.float64]
 
@@ -107,7 +109,7 @@ def percentile(values: ArrayLike, q: float) -> float:
     return float(below + difference * gamma)
 
 
-def unique_sorted(values: ArrayLike) -> NDArray[np.generic]:
+def unique_sorted(values: NDArray[_ScalarT]) -> NDArray[_ScalarT]:
     """The sorted distinct values of ``values`` (flattened): ``np.unique(values)``.
 
     Sorts, then keeps each element that differs from its predecessor (``!=``: 0.0 and
