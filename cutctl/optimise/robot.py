@@ -178,13 +178,12 @@ class RobotTrial:
     def _check(self, trajectory: Any, settings: TrialSettings) -> dict[str, Any]:
         """The pre-motion report of ``trajectory`` (``cutctl check``'s dry run)."""
         from cutctl.execute.check import load_placed_panda
-        from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory
+        from cutctl.execute.pipeline import ExecuteOptions, check_trajectory
 
         options = ExecuteOptions(robot_model=self.robot_model,
                                  **_ik_option(settings))
         panda = load_placed_panda(settings.scene)
-        result = execute_trajectory(trajectory, options, panda=panda, dry_run=True,
-                                    placement=panda.scene)
+        result = check_trajectory(trajectory, options, panda=panda)  # panda: the placement
         return result.report
 
     def screen(self, rho: float, seed: int, settings: TrialSettings | None = None) -> str | None:
