@@ -9,6 +9,10 @@ joint impedance law (:mod:`cutctl.fci.control`). The payload and collision thres
 (:mod:`cutctl.fci.payload`) are set before anything moves; connection and real-time
 refusals are one line each (:mod:`cutctl.fci.connection`).
 
+The phantom is found by touch (``cutctl register``, :mod:`cutctl.fci.register`): the
+blade tip at rest on marked points (:mod:`cutctl.fci.capture`), fitted to the marks'
+design (:mod:`cutctl.fci.registration`).
+
 pylibfranka is an optional dependency (``pip install -e ".[robot]"``); it is imported
 only when a robot is used. This package's ``__init__`` imports nothing, so that the
 command line (:mod:`cutctl.fci.cli`) registers its flags without loading the executor.
