@@ -22,6 +22,8 @@ KEYFRAMES_FILE = "keyframes.png"  # cutctl.render.keyframes' (not imported: star
 IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
 # reach_margin [m], joint_limit_margin [rad].
+# A robot run's approach to the start, as measured (cutctl.fci.executor).
+APPROACH_LOG_KEYS = ("approach_t", "approach_q", "approach_qd", "approach_tau")
 MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
 
 
@@ -98,7 +100,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                 from cutctl.report.plots import PLOT_STRIDE
 
                 figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
-            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
+            keys = (*LOG_KEYS, *MARGIN_LOG_KEYS, *APPROACH_LOG_KEYS)
             save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
                                                   if k in result.log})
             written.append(out_dir / "log.npz")

@@ -391,6 +391,9 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
         report["timing"] = {"stages": stage_s}
         report["executor"] = executor.name
         partial = refused.record if isinstance(refused, ExecutionFault) else None
+        if isinstance(partial, ExecutionRecord):  # a robot's approach, as measured
+            log.update({key: value for key, value in partial.extra.items()
+                        if key.startswith("approach_")})
         if isinstance(partial, ExecutionRecord) and len(partial.t) > 0:  # stopped mid-run
             m = len(partial.t)
             log.update({key: value[:m] for key, value in log.items()})
@@ -417,6 +420,8 @@ def execute_trajectory(trajectory: Trajectory, options: ExecuteOptions | None = 
     report["limits"]["simulated"] = sim_check.to_json()
     log.update(q=record.q, qd=record.qd, tau=record.tau, pose_sim=record.pose_sim,
                force=record.force, torque=record.torque, in_tissue=record.in_tissue)
+    log.update({key: value for key, value in record.extra.items()
+                if key.startswith("approach_")})  # a robot's approach, as measured
     ok = limits.ok and not record.torque_saturated
     if not ok:
         violations = limits.violations

@@ -1,7 +1,8 @@
 """The ``--robot`` flags of ``cutctl execute`` and the executor they build.
 
 ``--robot HOST`` runs the checked excision on a Franka over the FCI instead of the
-simulation; ``--robot-model panda|fr3`` chooses the limits every check uses,
+simulation; ``--robot-model panda|fr3`` chooses the limits every check uses and the
+FCI client (:mod:`cutctl.fci.client`: panda-python for a Panda, pylibfranka for an FR3),
 ``--control position|torque`` the control mode, ``--yes`` confirms motion without the
 prompt and ``--no-realtime`` lets libfranka run without real-time scheduling
 (simulators, non-RT kernels). Without ``--yes`` the operator must type ``yes`` at a
@@ -23,18 +24,22 @@ if TYPE_CHECKING:
 
 ROBOT_MODELS = ("panda", "fr3")  # cutctl.robot.limits.ROBOT_MODELS (not imported: start-up)
 CONTROL_MODES = ("position", "torque")  # cutctl.fci.executor.CONTROL_MODES
+PRECHECK_TIMEOUT_S = 1.0  # [s] the generation check's probe (the executor's own waits 3 s)
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--robot``, ``--robot-model``, ``--control``, ``--yes``, ``--no-realtime``."""
     group = parser.add_argument_group(
-        "real robot", "run on a Franka over the FCI (pip install -e \".[robot]\"); README "
-                      "\"On a real robot\"")
+        "real robot", "run on a Franka over the FCI: a Panda/FER through panda-python "
+                      "(pip install -e \".[panda]\"), an FR3 through pylibfranka (pip "
+                      "install -e \".[robot]\"); README \"On a real robot\"")
     group.add_argument("--robot", metavar="HOST", default=None,
                        help="execute on the Franka at HOST (its FCI address) instead of "
                             "simulating")
     group.add_argument("--robot-model", choices=ROBOT_MODELS, default="panda",
-                       help="whose joint limits every check uses (default: panda)")
+                       help="the robot: whose joint limits every check uses and which "
+                            "FCI client drives it (panda: panda-python, libfranka 0.9.2; "
+                            "fr3: pylibfranka; default: panda)")
     group.add_argument("--control", choices=CONTROL_MODES, default="position",
                        help="position: q_ref to the robot's joint impedance; torque: "
                             "cutctl's joint impedance law (default: position)")
@@ -46,25 +51,48 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_robot_arguments(args: argparse.Namespace, stdin: Any = None) -> None:
-    """Refuse, before anything connects, what cannot be confirmed or run.
+    """Refuse, before the run plans anything, what cannot be confirmed or run.
 
     Raises:
-        InputError: robot flags without ``--robot``; no ``--yes`` and no terminal to ask
-            at; pylibfranka missing (exit 2).
+        InputError: robot flags without ``--robot``; the model's client missing
+            (panda-python for ``panda``, pylibfranka for ``fr3``); a robot of the other
+            generation (:func:`check_robot_generation`); no ``--yes`` and no terminal to
+            ask at (exit 2).
     """
     if args.robot is None:
         if args.yes or args.no_realtime or args.control != "position":
             raise InputError("--yes, --no-realtime and --control apply to a robot run: "
                              "give --robot HOST")
         return
+    from cutctl.fci.client import client_connector
+
+    client_connector(args.robot_model)  # its client installed, or one line naming the extra
+    check_robot_generation(args.robot, args.robot_model)
     stdin = sys.stdin if stdin is None else stdin
     if not args.yes and not stdin.isatty():
         raise InputError("--robot: robot motion needs confirmation, and there is no "
                          "terminal to ask at: pass --yes (emergency stop in hand, "
                          "workspace clear)")
-    from cutctl.fci.connection import import_pylibfranka
 
-    import_pylibfranka()
+
+def check_robot_generation(host: str, robot_model: str) -> None:
+    """Refuse a robot of the other generation than ``robot_model`` before the run plans
+    anything (a probe moves nothing: the robot refuses its Connect). A host that does
+    not answer within 1 s is left to the executor, which refuses it with the run's
+    report.
+
+    Raises:
+        InputError: the robot's FCI protocol is the other generation's (exit 2).
+    """
+    from cutctl.errors import ExecutionRefused
+    from cutctl.fci import connection
+    from cutctl.fci.client import check_generation
+
+    try:
+        protocol = connection.probe(host, timeout_s=PRECHECK_TIMEOUT_S)
+    except ExecutionRefused:
+        return
+    check_generation(host, robot_model, protocol)
 
 
 def prompt_confirmation(summary: str) -> bool:

@@ -1,4 +1,4 @@
-"""Reaching a Franka: the optional pylibfranka import, a bounded connect, clear refusals.
+"""Reaching a Franka: a bounded probe that reads the robot's FCI protocol, clear refusals.
 
 libfranka's own TCP connect waits up to 60 s for a host that does not answer, holding
 the Python interpreter all that time, so the FCI command port (1337) is probed first
@@ -6,7 +6,10 @@ with a plain socket and a short timeout: a silent host is refused within
 ``timeout_s`` and nothing moves. Without real-time scheduling (a PREEMPT_RT kernel)
 libfranka refuses to start (``RealtimeConfig.kEnforce``); ``--no-realtime``
 (``RealtimeConfig.kIgnore``) serves simulators and non-RT kernels, and the refusal
-says so in one line.
+says so in one line. The probe's Connect request carries library version 0, which no
+robot accepts: the answer (status, the robot's own protocol version; the same packed
+layout in libfranka 0.9 and 0.21) tells which generation of robot is there before any
+libfranka connects (:func:`cutctl.fci.client.check_generation`).
 """
 
 from __future__ import annotations
@@ -14,27 +17,11 @@ from __future__ import annotations
 import socket
 import struct
 import time
-from types import ModuleType
-from typing import Any
 
-from cutctl.errors import ExecutionRefused, InputError
+from cutctl.errors import ExecutionRefused
 
 FCI_COMMAND_PORT = 1337  # libfranka's TCP command port (the UDP state stream follows it)
 CONNECT_TIMEOUT_S = 3.0  # [s] a host that does not accept the TCP connection by then is refused
-
-
-def import_pylibfranka() -> ModuleType:
-    """The pylibfranka module, or a one-line usage error saying how to install it.
-
-    Raises:
-        InputError: pylibfranka is not installed (exit 2).
-    """
-    try:
-        import pylibfranka
-    except ImportError as exc:
-        raise InputError("--robot needs pylibfranka (Franka's Python bindings of libfranka): "
-                         "pip install -e \".[robot]\"") from exc
-    return pylibfranka
 
 
 def one_line(exc: BaseException) -> str:
@@ -65,12 +52,17 @@ def _connect_request(udp_port: int) -> bytes:
     return struct.pack("<III", 0, 0, 16) + struct.pack("<HH", 0, udp_port)
 
 
-def probe(host: str, port: int = FCI_COMMAND_PORT, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
-    """Check within ``timeout_s`` that ``host:port`` accepts a connection and answers.
+def probe(host: str, port: int = FCI_COMMAND_PORT,
+          timeout_s: float = CONNECT_TIMEOUT_S) -> int | None:
+    """Check within ``timeout_s`` that ``host:port`` answers as a Franka's FCI.
 
     A TCP connect alone is not enough (a proxy or firewall may accept it and stay
-    silent, and then libfranka waits 60 s): a Connect request is sent and any answer,
-    or the server closing the connection, counts as alive.
+    silent, and then libfranka waits 60 s): a Connect request is sent and the answer's
+    header must be a Connect response. Its body is ``status`` (uint8) and the robot's
+    protocol ``version`` (uint16), little-endian (:func:`_protocol_of`).
+
+    Returns:
+        The FCI protocol version the robot speaks (None: the answer had no body).
 
     Raises:
         ExecutionRefused: the host refused, did not answer in time, or does not resolve.
@@ -82,12 +74,15 @@ def probe(host: str, port: int = FCI_COMMAND_PORT, timeout_s: float = CONNECT_TI
             udp.bind(("", 0))
             tcp.sendall(_connect_request(udp.getsockname()[1]))
             answer = b""
-            while len(answer) < 12:  # the answer's header
+            wanted = 12  # the answer's header, then its body up to the version
+            while len(answer) < wanted:
                 tcp.settimeout(max(0.01, deadline - time.monotonic()))
-                chunk = tcp.recv(12 - len(answer))
+                chunk = tcp.recv(wanted - len(answer))
                 if not chunk:
                     break
                 answer += chunk
+                if len(answer) == 12:
+                    wanted = min(20, struct.unpack("<III", answer)[2])
     except TimeoutError as exc:
         raise ExecutionRefused(
             f"robot {host} does not answer on the FCI port {port} within {timeout_s:g} s: "
@@ -97,35 +92,24 @@ def probe(host: str, port: int = FCI_COMMAND_PORT, timeout_s: float = CONNECT_TI
         raise ExecutionRefused(
             f"cannot reach robot {host} on the FCI port {port} ({exc.strerror or exc}); "
             f"nothing moved", {"stage": "connect", "host": host}) from exc
-    command, _, size = struct.unpack("<III", answer) if len(answer) == 12 else (-1, 0, 0)
+    command, _, size = struct.unpack("<III", answer[:12]) if len(answer) >= 12 else (-1, 0, 0)
     if command != 0 or not 12 < size <= 64:  # not a Connect response
         raise ExecutionRefused(
             f"{host}:{port} does not answer as a Franka's FCI "
             f"({'closed the connection' if not answer else f'answered {answer[:12]!r}'}): "
             f"check the address and that FCI is enabled in Desk; nothing moved",
             {"stage": "connect", "host": host})
+    return _protocol_of(answer)
 
 
-def connect(host: str, realtime: bool, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
-    """A connected ``pylibfranka.Robot`` (probed first, so a silent host fails fast).
+def _protocol_of(answer: bytes) -> int | None:
+    """The robot's protocol version in a Connect response, or None if it has none.
 
-    Args:
-        host: The robot's FCI address (or a simulator's).
-        realtime: Enforce real-time scheduling (False: ``--no-realtime``).
-        timeout_s: Probe timeout [s].
-
-    Raises:
-        ExecutionRefused: unreachable host, real-time refusal, or libfranka refused the
-            connection (FCI not enabled, version mismatch); nothing has moved.
-    """
-    franka = import_pylibfranka()
-    config = franka.RealtimeConfig.kEnforce if realtime else franka.RealtimeConfig.kIgnore
-    probe(host, timeout_s=timeout_s)
-    try:
-        return franka.Robot(host, config)
-    except franka.RealtimeException as exc:
-        raise realtime_refusal(exc) from exc
-    except (franka.NetworkException, franka.FrankaException, RuntimeError) as exc:
-        raise ExecutionRefused(f"libfranka could not connect to {host}: {one_line(exc)}; "
-                               f"nothing moved", {"stage": "connect", "host": host,
-                                                  "libfranka_error": one_line(exc)}) from exc
+    A Franka sends the packed body (15 bytes in all: status at byte 12, version at 13);
+    franky-sim sends the naturally aligned struct (status, one pad byte, version at 14,
+    padded to 20 bytes). A value outside 1..99 is no version."""
+    offset = 13 if len(answer) == 15 else 14 if len(answer) >= 16 else None
+    if offset is None:
+        return None
+    version = int(struct.unpack("<H", answer[offset:offset + 2])[0])
+    return version if 1 <= version <= 99 else None

@@ -2,39 +2,50 @@
 
 One run, in this order (nothing moves before step 5):
 
-1. probe and connect (:mod:`cutctl.fci.connection`): a silent host is refused within
-   3 s, libfranka's real-time refusal names ``--no-realtime``;
+1. probe (:mod:`cutctl.fci.connection`): a silent host is refused within 3 s; the
+   robot's FCI protocol is read and held against ``--robot-model`` (a robot of the other
+   generation is refused in one line, exit 2), then that model's client connects
+   (:mod:`cutctl.fci.client`: panda-python for a Panda, pylibfranka for an FR3);
+   libfranka's real-time refusal names ``--no-realtime``;
 2. read the robot's state: it must be idle and free of errors;
 3. plan the approach from the measured q to the reference's start
    (:mod:`cutctl.fci.approach`) and check it against the robot model's limits;
 4. ask for confirmation (``confirm``; the command line prompts or takes ``--yes``),
    then set the collision thresholds and the scalpel payload (:mod:`cutctl.fci.payload`);
-5. one control session of approach + excision at the robot's cycle:
-   ``readOnce`` -> command -> ``writeOnce``, with ``motion_finished`` on the last sample.
+5. one control session of approach + excision at the robot's cycle, the loop owned by
+   the client (``readOnce``/``writeOnce`` for pylibfranka, libfranka 0.9's callback for
+   panda-python), which calls this executor's tick once a cycle.
    ``position``: the reference q_ref goes to the robot's joint impedance controller;
    ``torque``: cutctl's joint impedance law (:mod:`cutctl.fci.control`) with libfranka's
    ``Model`` for M(q) and the Coriolis torque; the robot compensates gravity.
 
 Sample k of the log is the state read at tick k (before its command, as in the
-simulation). Per tick only the state is copied into preallocated arrays; the blade
-pose (the same Pinocchio model as the IK, at the measured q) and the external wrench
-in the blade frame are computed after the motion. The garbage collector is paused
-during the session (a collection can take milliseconds).
+simulation). Per tick the position tick keeps the library's state and period objects
+(two list stores) and returns q_ref[k]; the torque tick adds the two Model calls and
+the law. The state fields are copied into arrays, the blade pose (the same Pinocchio
+model as the IK, at the measured q) and the external wrench in the blade frame are
+computed after the motion. No garbage collection runs in the session: the heap is
+collected and frozen before it, automatic collection disabled during it.
 
 Faults. A libfranka control or network exception (a reflex, a lost connection: libfranka
 notices a robot that stops sending within its 1 s UDP timeout) or Ctrl-C stops the
-motion at once (Ctrl-C: ``Robot.stop``; after a fault the robot has already stopped
-itself). The state measured until then is kept: :class:`cutctl.errors.ExecutionFault`
-carries it, with libfranka's error on one line, and the pipeline writes a failed
-report with the partial log (exit 3). That holds for a real-time exception raised once
-the session has started, and for a second Ctrl-C while the robot is being stopped.
+motion at once (Ctrl-C: ``stop``; after a fault the robot has already stopped itself).
+The state measured until then is kept: :class:`cutctl.errors.ExecutionFault` carries
+it, with libfranka's error on one line, and the pipeline writes a failed report with
+the partial log (exit 3). That holds for a real-time exception raised once the session
+has started (only one at the session's start is a refusal: nothing moved), and for more
+Ctrl-C presses after the first: from the fault until the record and report are made,
+SIGINT is noted, not raised.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,12 +53,12 @@ import numpy as np
 
 from cutctl.errors import ExecutionFault, ExecutionRefused, InputError
 from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
+from cutctl.fci.client import ClientInfo, FciClient, Tick, check_generation, client_connector
 from cutctl.fci.connection import (
     CONNECT_TIMEOUT_S,
-    connect,
-    import_pylibfranka,
     libfranka_message,
     one_line,
+    probe,
     realtime_refusal,
 )
 from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
@@ -58,6 +69,7 @@ from cutctl.fci.payload import (
     wrench_at_mount_in_blade,
 )
 from cutctl.robot.execution import ExecutionRecord, JointReference
+from cutctl.robot.limits import CONTROL_PERIOD_S
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import FloatArray, matrix_to_quaternion
 from cutctl.stats import median, percentile
@@ -96,34 +108,185 @@ class FciSettings:
 
 
 def _stats_us(ns: np.ndarray) -> dict[str, float]:
+    """Median, p99, p99.9 and maximum of per-tick times [us] (from [ns])."""
     if ns.size == 0:
-        return {"median": 0.0, "p99": 0.0, "max": 0.0}
+        return {"median": 0.0, "p99": 0.0, "p99.9": 0.0, "max": 0.0}
     us = ns / 1e3
     return {"median": median(us), "p99": percentile(us, 99),
-            "max": float(us.max())}
+            "p99.9": percentile(us, 99.9), "max": float(us.max())}
 
 
 @dataclass
 class _Session:
-    """Preallocated buffers of one control session (approach + excision), M ticks."""
+    """Buffers of one control session (approach + excision), M ticks.
 
-    q: np.ndarray
-    qd: np.ndarray
-    tau: np.ndarray
-    tau_desired: np.ndarray  # tau_J_d read back from the robot (torque mode) [N m]
+    Per tick only the library's state and period objects are kept (``states``,
+    ``periods``: two list stores, no conversion); :meth:`unpack` copies their fields into
+    the arrays after the motion. Both libraries hand the callback/loop a fresh copy of
+    the state each cycle.
+    """
+
+    states: list[Any]
+    periods: list[Any]
     tau_command: np.ndarray  # the torque cutctl sent at each tick (torque mode) [N m]
-    wrench: np.ndarray
-    success_rate: np.ndarray
-    robot_dt: np.ndarray
     part_ns: dict[str, np.ndarray]
     ticks: int = 0  # samples filled
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    qd: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    tau_desired: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))  # tau_J_d
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    success_rate: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    robot_dt: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
 
     @classmethod
     def allocate(cls, m: int) -> _Session:
-        return cls(np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)), np.zeros((m, 7)),
-                   np.zeros((m, 7)), np.zeros((m, 6)),
-                   np.zeros(m), np.zeros(m),
+        return cls([None] * m, [None] * m, np.zeros((m, 7)),
                    {part: np.zeros(m, dtype=np.int64) for part in TICK_PARTS})
+
+    def unpack(self) -> None:
+        """The state fields of ticks [0, ticks) as arrays (padded to M with zeros)."""
+        m, n = len(self.states), self.ticks
+        states = self.states[:n]
+
+        def field_of(name: str, width: int) -> np.ndarray:
+            out = np.zeros((m, width))
+            if n:
+                out[:n] = np.array([getattr(state, name) for state in states], dtype=float)
+            return out
+
+        self.q, self.qd = field_of("q", 7), field_of("dq", 7)
+        self.tau, self.tau_desired = field_of("tau_J", 7), field_of("tau_J_d", 7)
+        self.wrench = field_of("O_F_ext_hat_K", 6)
+        self.success_rate = np.zeros(m)
+        self.robot_dt = np.zeros(m)
+        for k in range(n):
+            self.success_rate[k] = states[k].control_command_success_rate
+            self.robot_dt[k] = self.periods[k].to_sec()
+
+
+# -- the per-tick functions the client's 1 kHz loop calls -----------------------------------
+
+def _position_tick(session: _Session, q_cmd: FloatArray) -> Tick:
+    """Tick k: keep the state, return q_ref[k] [rad] (times into ``part_ns``)."""
+    commands = q_cmd.tolist()
+    states, periods = session.states, session.periods
+    part_control, _, _, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+    clock = time.perf_counter_ns
+    last_end = clock()
+
+    def tick(k: int, state: Any, period: Any) -> list[float]:
+        nonlocal last_end
+        t0 = clock()
+        states[k] = state
+        periods[k] = period
+        session.ticks = k + 1
+        command = commands[k]
+        t1 = clock()
+        part_wait[k] = t0 - last_end
+        part_control[k] = t1 - t0
+        last_end = t1
+        return command
+
+    return tick
+
+
+def _torque_tick(session: _Session, model: Any, law: TorqueImpedanceLaw, q_cmd: FloatArray,
+                 qd_cmd: FloatArray, qdd_cmd: FloatArray) -> Tick:
+    """Tick k: keep the state, M(q) and c(q, qd) from libfranka's Model, the law's torque
+    [N m] (times into ``part_ns``)."""
+    states, periods, log_command = session.states, session.periods, session.tau_command
+    part_control, part_model, _, part_wait = (session.part_ns[p] for p in TICK_PARTS)
+    mass_matrix = np.zeros((7, 7))
+    mass_flat = mass_matrix.reshape(49)  # libfranka's mass is column-major (symmetric)
+    coriolis = np.zeros(7)
+    q = np.zeros(7)
+    qd = np.zeros(7)
+    mass, coriolis_of = model.mass, model.coriolis
+    clock = time.perf_counter_ns
+    last_end = clock()
+
+    def tick(k: int, state: Any, period: Any) -> list[float]:
+        nonlocal last_end
+        t0 = clock()
+        states[k] = state
+        periods[k] = period
+        session.ticks = k + 1
+        q[:] = state.q
+        qd[:] = state.dq
+        tm0 = clock()
+        mass_flat[:] = mass(state)
+        coriolis[:] = coriolis_of(state)
+        tm1 = clock()
+        # ---- the torque law: its one call site (cutctl.fci.control) ----
+        tau = law.compute(mass_matrix, coriolis, q, qd, q_cmd[k], qd_cmd[k], qdd_cmd[k])
+        # ----
+        log_command[k] = tau
+        command = tau.tolist()
+        t1 = clock()
+        part_wait[k] = t0 - last_end
+        part_model[k] = tm1 - tm0
+        part_control[k] = t1 - t0 - (tm1 - tm0)
+        last_end = t1
+        return command
+
+    return tick
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """No garbage collection in the 1 kHz loop: collect now, freeze what exists (never
+    scanned again), disable automatic collections; undone afterwards. A collection of
+    the pipeline's heap takes milliseconds, several control cycles."""
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+        if was_enabled:
+            gc.enable()
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """After a fault or Ctrl-C: further Ctrl-C presses are noted, not raised, until the
+    stop, the partial log and the failed report are made (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: None)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _fault(client: FciClient, exc: BaseException,
+           ticks: int) -> tuple[str, dict[str, Any]]:
+    """The one-line reason and details of what ended a session early; stops the motion
+    unless the robot has stopped itself.
+
+    Raises:
+        ExecutionRefused: libfranka's real-time refusal at the session's start (nothing
+            moved).
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        _stop(client)
+        return "interrupted (Ctrl-C): motion stopped", {"libfranka_error": None}
+    details = {"libfranka_error": one_line(exc), "exception": type(exc).__name__}
+    if client.is_realtime_error(exc):
+        if ticks == 0:
+            raise realtime_refusal(exc) from exc
+        # Mid-motion: the robot stops itself once commands stop arriving; the log until
+        # then is kept like any other fault's.
+        return libfranka_message(exc), details
+    if client.robot_stopped_itself(exc):  # a reflex, a lost connection
+        return libfranka_message(exc), details
+    _stop(client)  # an error in cutctl's own tick: stop the motion now
+    return f"stopped on an error: {type(exc).__name__}: {one_line(exc)}", details
 
 
 @dataclass
@@ -149,41 +312,46 @@ class FciExecutor:
         """Approach the start, execute ``reference``, and return what the robot measured.
 
         Raises:
+            InputError: the robot is of the other generation than ``--robot-model``, or
+                that model's client is not installed (exit 2; nothing moved).
             ExecutionRefused: refused before any motion (connection, real time, robot
                 state, approach limits, not confirmed).
             ExecutionFault: stopped mid-motion; ``record`` holds the log until then.
         """
-        franka = import_pylibfranka()
         settings = self.settings
-        robot = connect(self.host, settings.realtime, settings.connect_timeout_s)
+        robot_model = self.panda.limits.robot_model
+        connect = client_connector(robot_model)  # imports the client: InputError if absent
+        protocol = probe(self.host, timeout_s=settings.connect_timeout_s)
+        check_generation(self.host, robot_model, protocol)
+        client = connect(self.host, settings.realtime, protocol)
         try:
-            return self._run_connected(franka, robot, reference)
+            return self._run_connected(client, reference)
         finally:
-            del robot  # closes the connection
+            client.close()
 
-    def _run_connected(self, franka: Any, robot: Any,
-                       reference: JointReference) -> ExecutionRecord:
+    def _run_connected(self, client: FciClient, reference: JointReference) -> ExecutionRecord:
         settings, limits = self.settings, self.panda.limits
         try:
-            state = robot.read_once()
-        except Exception as exc:  # pylibfranka raises its own (non-Python) hierarchy
+            state = client.read_state()
+        except Exception as exc:  # the libraries raise their own (non-Python) hierarchies
             raise ExecutionRefused(f"cannot read the state of robot {self.host}: "
                                    f"{one_line(exc)}; nothing moved",
                                    {"stage": "read_state"}) from exc
         errors = str(state.current_errors)
-        if state.robot_mode not in (franka.RobotMode.Idle,) or errors not in ("[]", ""):
+        mode = client.mode_name(state)
+        if mode != "Idle" or errors not in ("[]", ""):
             raise ExecutionRefused(
-                f"robot {self.host} is not ready (mode {state.robot_mode.name}, errors "
+                f"robot {self.host} is not ready (mode {mode}, errors "
                 f"{errors}): release the brakes, clear errors in Desk and unlock the "
                 f"emergency stop; nothing moved", {"stage": "read_state",
-                                                   "robot_mode": state.robot_mode.name,
-                                                   "errors": errors})
+                                                   "robot_mode": mode, "errors": errors})
         q_now = np.asarray(state.q, dtype=np.float64)
         approach = plan_approach(q_now, reference.q[0], limits, settings.approach)
         check_approach(approach, limits)
         payload = scalpel_payload(self.panda)
         summary = (
-            f"Robot {self.host} ({limits.robot_model}, {settings.control} control): approach "
+            f"Robot {self.host} ({limits.robot_model} through {client.info.package}, "
+            f"{settings.control} control): approach "
             f"{approach.t[-1]:.1f} s from the current configuration (largest joint travel "
             f"{np.max(np.abs(reference.q[0] - q_now)):.3f} rad), then the excision "
             f"{reference.t[-1] - reference.t[0]:.1f} s. Payload {payload.mass * 1e3:.0f} g; "
@@ -193,14 +361,11 @@ class FciExecutor:
         if self.confirm is not None and not self.confirm(summary):
             raise ExecutionRefused("motion not confirmed by the operator; nothing moved",
                                    {"stage": "confirm"})
+        torque_mode = settings.control == "torque"
         try:
-            c = settings.collision
-            robot.set_collision_behavior(list(c.lower_torque), list(c.upper_torque),
-                                         list(c.lower_force), list(c.upper_force))
-            robot.set_load(*payload.set_load_arguments())
-            if settings.control == "position":
-                robot.set_joint_impedance(list(JOINT_IMPEDANCE))
-            model = robot.load_model() if settings.control == "torque" else None
+            client.configure(settings.collision, payload.set_load_arguments(),
+                             None if torque_mode else list(JOINT_IMPEDANCE))
+            model = client.load_model() if torque_mode else None
         except Exception as exc:
             raise ExecutionRefused(f"robot {self.host} refused its configuration: "
                                    f"{one_line(exc)}; nothing moved",
@@ -212,49 +377,35 @@ class FciExecutor:
         qd_cmd = np.vstack([approach.qd[:-1], reference.qd])
         qdd_cmd = np.vstack([approach.qdd[:-1], reference.qdd])
         session = _Session.allocate(len(q_cmd))
-        fault: tuple[str, dict[str, Any]] | None = None
-        # After one of these the robot has aborted the motion itself (a reflex) or cannot
-        # be told anything (a lost connection): no stop command, which could block.
-        franka_errors = (franka.ControlException, franka.NetworkException,
-                         franka.CommandException, franka.FrankaException)
+        law = TorqueImpedanceLaw(settings.gains, limits) if torque_mode else None
+        tick = (_torque_tick(session, model, law, q_cmd, qd_cmd, qdd_cmd)
+                if law is not None else _position_tick(session, q_cmd))
         wall_start = time.perf_counter()
-        gc_was_enabled = gc.isenabled()
-        gc.disable()
+        raised: BaseException | None = None
         try:
-            if settings.control == "position":
-                self._position_session(franka, robot, q_cmd, session)
-            else:
-                law = TorqueImpedanceLaw(settings.gains, limits)
-                self._torque_session(franka, robot, model, law, q_cmd, qd_cmd, qdd_cmd,
-                                     session)
-        except KeyboardInterrupt:
-            _stop(robot)
-            fault = ("interrupted (Ctrl-C): motion stopped", {"libfranka_error": None})
-        except franka.RealtimeException as exc:
-            if session.ticks == 0:  # at the session's start: nothing moved
-                raise realtime_refusal(exc) from exc
-            # Mid-motion: the robot stops itself once commands stop arriving; the log
-            # until then is kept like any other fault's.
-            fault = (libfranka_message(exc), {"libfranka_error": one_line(exc),
-                                              "exception": type(exc).__name__})
-        except Exception as exc:  # libfranka ControlException, NetworkException, ...
-            if not isinstance(exc, franka_errors):  # not libfranka's: stop the motion now
-                _stop(robot)
-            fault = (libfranka_message(exc) if isinstance(exc, franka_errors)
-                     else f"stopped on an error: {type(exc).__name__}: {one_line(exc)}",
-                     {"libfranka_error": one_line(exc), "exception": type(exc).__name__})
-        finally:
-            if gc_was_enabled:
-                gc.enable()
+            with _collector_paused():
+                client.run(settings.control, len(q_cmd), tick, session.part_ns["write"])
+        except (KeyboardInterrupt, Exception) as exc:  # sorted below, SIGINT deferred
+            raised = exc
         session_wall_s = time.perf_counter() - wall_start
+        with _sigint_deferred() if raised is not None else contextlib.nullcontext():
+            fault = None if raised is None else _fault(client, raised, session.ticks)
+            return self._finish(session, reference, approach, n_approach, payload,
+                                stiffness_frame, law, fault, client.info, session_wall_s)
 
+    def _finish(self, session: _Session, reference: JointReference, approach: JointReference,
+                n_approach: int, payload: Any, stiffness_frame: FloatArray,
+                law: TorqueImpedanceLaw | None, fault: tuple[str, dict[str, Any]] | None,
+                info: ClientInfo, session_wall_s: float) -> ExecutionRecord:
+        """The record and report of a session; ExecutionFault (with them) after a fault."""
+        session.unpack()
         record = self._record(session, reference, n_approach, stiffness_frame)
         torque_report = ({"saturated_ticks": law.saturated_ticks,
                           "rate_limited_ticks": law.rate_limited_ticks}
-                         if settings.control == "torque" else None)
+                         if law is not None else None)
         record.torque_saturated = bool(torque_report and torque_report["saturated_ticks"])
         record.report["fci"] = self._report(session, approach, n_approach, payload,
-                                            torque_report, fault)
+                                            torque_report, fault, info)
         record.report["fci"]["session_wall_s"] = session_wall_s
         if fault is not None:
             reason, details = fault
@@ -262,93 +413,8 @@ class FciExecutor:
             where = (f"t = {(k - n_approach) * 1e-3:.3f} s into the excision"
                      if k > n_approach else f"during the approach ({k} of {n_approach} ticks)")
             details.update({"stage": "motion", "ticks": k, "fci": record.report["fci"]})
-            raise ExecutionFault(f"{reason} ({where})", details,
-                                 record if len(record.t) else None)
+            raise ExecutionFault(f"{reason} ({where})", details, record)
         return record
-
-    # -- the two control sessions: the hot loops ---------------------------------------
-
-    @staticmethod
-    def _position_session(franka: Any, robot: Any, q_cmd: FloatArray,
-                          session: _Session) -> None:
-        commands = q_cmd.tolist()
-        last = len(commands) - 1
-        control = robot.start_joint_position_control(franka.ControllerMode.JointImpedance)
-        # No tau_J_d here: in position mode the robot's controller makes the torques and
-        # nothing reads it back (session.tau_desired stays zero).
-        log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
-        log_rate, log_dt = session.success_rate, session.robot_dt
-        part_control, _, part_write, part_wait = (session.part_ns[p] for p in TICK_PARTS)
-        joint_positions = franka.JointPositions
-        clock = time.perf_counter_ns
-        t_written = clock()
-        for k in range(last + 1):
-            state, period = control.readOnce()
-            t0 = clock()
-            log_q[k] = state.q
-            log_qd[k] = state.dq
-            log_tau[k] = state.tau_J
-            log_wrench[k] = state.O_F_ext_hat_K
-            log_rate[k] = state.control_command_success_rate
-            log_dt[k] = period.to_sec()
-            command = joint_positions(commands[k])
-            if k == last:
-                command.motion_finished = True
-            t1 = clock()
-            control.writeOnce(command)
-            t2 = clock()
-            part_wait[k] = t0 - t_written
-            part_control[k] = t1 - t0
-            part_write[k] = t2 - t1
-            t_written = t2
-            session.ticks = k + 1
-
-    @staticmethod
-    def _torque_session(franka: Any, robot: Any, model: Any, law: TorqueImpedanceLaw,
-                        q_cmd: FloatArray, qd_cmd: FloatArray, qdd_cmd: FloatArray,
-                        session: _Session) -> None:
-        last = len(q_cmd) - 1
-        control = robot.start_torque_control()
-        log_q, log_qd, log_tau, log_wrench = session.q, session.qd, session.tau, session.wrench
-        log_tau_d, log_command = session.tau_desired, session.tau_command
-        log_rate, log_dt = session.success_rate, session.robot_dt
-        part_control, part_model, part_write, part_wait = (session.part_ns[p]
-                                                           for p in TICK_PARTS)
-        torques = franka.Torques
-        mass_matrix = np.zeros((7, 7))
-        mass_flat = mass_matrix.reshape(49)  # libfranka's mass is column-major (symmetric)
-        coriolis = np.zeros(7)
-        clock = time.perf_counter_ns
-        t_written = clock()
-        for k in range(last + 1):
-            state, period = control.readOnce()
-            t0 = clock()
-            log_q[k] = state.q
-            log_qd[k] = state.dq
-            log_tau[k] = state.tau_J
-            log_tau_d[k] = state.tau_J_d
-            log_wrench[k] = state.O_F_ext_hat_K
-            log_rate[k] = state.control_command_success_rate
-            log_dt[k] = period.to_sec()
-            tm0 = clock()
-            mass_flat[:] = model.mass(state)
-            coriolis[:] = model.coriolis(state)
-            tm1 = clock()
-            tau = law.compute(mass_matrix, coriolis, log_q[k], log_qd[k], q_cmd[k], qd_cmd[k],
-                              qdd_cmd[k])
-            log_command[k] = tau
-            command = torques(tau.tolist())
-            if k == last:
-                command.motion_finished = True
-            t1 = clock()
-            control.writeOnce(command)
-            t2 = clock()
-            part_wait[k] = t0 - t_written
-            part_model[k] = tm1 - tm0
-            part_control[k] = t1 - t0 - (tm1 - tm0)
-            part_write[k] = t2 - t1
-            t_written = t2
-            session.ticks = k + 1
 
     # -- after the motion ----------------------------------------------------------------
 
@@ -369,6 +435,13 @@ class FciExecutor:
                                                  stiffness_frame)
         before = session.tau[n_approach - 1] if n_approach > 0 else session.tau[0]
         extra = {"command_success_rate": session.success_rate[excision].copy()}
+        # The approach as measured (robot time from its first sample): kept in the log,
+        # so that a fault before the excision still leaves what the robot did.
+        approach = slice(0, min(session.ticks, n_approach))
+        extra["approach_t"] = np.arange(approach.stop) * CONTROL_PERIOD_S
+        extra["approach_q"] = session.q[approach].copy()
+        extra["approach_qd"] = session.qd[approach].copy()
+        extra["approach_tau"] = session.tau[approach].copy()
         torque_mode = self.settings.control == "torque"
         if torque_mode:
             # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
@@ -396,7 +469,7 @@ class FciExecutor:
 
     def _report(self, session: _Session, approach: JointReference, n_approach: int,
                 payload: Any, torque_report: dict[str, int] | None,
-                fault: tuple[str, dict[str, Any]] | None) -> dict[str, Any]:
+                fault: tuple[str, dict[str, Any]] | None, info: ClientInfo) -> dict[str, Any]:
         """The report's ``execution.fci`` section: the robot's own figures."""
         ticks = session.ticks
         rate = session.success_rate[:ticks]
@@ -409,8 +482,9 @@ class FciExecutor:
                           if approach_end > 0 else 0.0)
         return {
             "host": self.host, "robot_model": self.panda.limits.robot_model,
+            "client": info.to_json(),
             "control": self.settings.control, "realtime": self.settings.realtime,
-            "ticks": int(ticks),
+            "gc_paused": True, "ticks": int(ticks),
             "command_success_rate": {
                 "min": float(excision_rate.min()) if excision_rate.size else None,
                 "mean": float(excision_rate.mean()) if excision_rate.size else None,
@@ -421,9 +495,11 @@ class FciExecutor:
                         "control": _stats_us(parts["control"][:ticks]),
                         "model": _stats_us(parts["model"][:ticks]),
                         "write": _stats_us(parts["write"][:ticks]),
-                        "note": "own = state copy + law + command (control) + libfranka's "
-                                "Model, M(q) and Coriolis (model, torque mode) + writeOnce "
-                                "(write); the rest of the 1 ms cycle waits in readOnce"},
+                        "note": "own = the tick (control: state kept + law + command; "
+                                "model: libfranka's Model, M(q) and Coriolis, torque mode) "
+                                "+ writeOnce (write; pylibfranka only: libfranka 0.9 "
+                                "writes after the callback returns); the rest of the "
+                                "1 ms cycle waits for the robot's next state"},
             "approach": {"duration_s": float(approach.t[-1]), "ticks": int(n_approach),
                          "max_joint_error_rad": float(approach_error)},
             "payload": {"mass_kg": payload.mass, "com_flange_m": payload.com_flange.tolist()},
@@ -432,8 +508,8 @@ class FciExecutor:
         }
 
 
-def _stop(robot: Any) -> None:
-    """``robot.stop()`` after Ctrl-C or a non-libfranka error, never raising.
+def _stop(client: FciClient) -> None:
+    """``stop()`` after Ctrl-C or a non-libfranka error, never raising.
 
     The connection may be gone (a libfranka error: the first error is the one to report)
     or the operator may press Ctrl-C again while it stops: the robot stops either way,
@@ -441,6 +517,6 @@ def _stop(robot: Any) -> None:
     written.
     """
     try:
-        robot.stop()
+        client.stop()
     except (Exception, KeyboardInterrupt):
         pass

@@ -255,7 +255,9 @@ def test_ctrl_c_mid_run_stops_the_motion_and_keeps_the_log(
                  "--no-plots", "--quiet"])
     report = json.loads((out / "report.json").read_text())
     assert code == 3 and report["error"].startswith("interrupted (Ctrl-C)")
-    assert len(_log(out)["t"]) == 300
+    # The log keeps every state read: that of the interrupted tick too (its command was
+    # never sent).
+    assert len(_log(out)["t"]) == 301
     robot = pylibfranka.Robot(franky_sim_host, pylibfranka.RealtimeConfig.kIgnore)
     try:
         assert robot.read_once().robot_mode == pylibfranka.RobotMode.Idle

@@ -17,8 +17,9 @@ import pytest
 
 from cutctl.cli import main
 from cutctl.errors import ExecutionFault, ExecutionRefused, LimitViolation
-from cutctl.fci import connection
+from cutctl.fci import client_pylibfranka, connection
 from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
+from cutctl.fci.client_pylibfranka import PylibfrankaClient
 from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
 from cutctl.fci.payload import (
     FLANGE_FRAME,
@@ -46,13 +47,14 @@ def test_robot_run_without_terminal_or_yes_is_refused_before_connecting(
     def no_connection(*args: object, **kwargs: object) -> None:
         raise AssertionError("connected although the run was refused")
 
-    monkeypatch.setattr(connection, "probe", no_connection)
+    probed: list[str] = []  # the generation check's probe (a refused Connect) may run
+    monkeypatch.setattr(connection, "probe", lambda host, **kwargs: probed.append(host))
     monkeypatch.setattr(pylibfranka, "Robot", no_connection)
     monkeypatch.setattr("sys.stdin", _NoTerminal())
     out = tmp_path / "run"
     code = main(["execute", str(short_trajectory(tmp_path / "t.npz")), "--out", str(out),
-                 "--robot", "192.0.2.1", "--no-realtime"])
-    assert code == 2
+                 "--robot", "192.0.2.1", "--robot-model", "fr3", "--no-realtime"])
+    assert code == 2 and probed == ["192.0.2.1"]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("cutctl: error:") and "--yes" in err[0]
     assert not (out / "report.json").exists()
@@ -69,10 +71,9 @@ def test_realtime_refusal_is_one_line_naming_the_flag(monkeypatch: pytest.Monkey
         raise pylibfranka.RealtimeException(
             "libfranka: Running kernel does not have realtime capabilities.")
 
-    monkeypatch.setattr(connection, "probe", lambda *a, **k: None)
     monkeypatch.setattr(pylibfranka, "Robot", refuse)
     with pytest.raises(ExecutionRefused) as refused:
-        connection.connect("192.0.2.1", realtime=True)
+        client_pylibfranka.connect("192.0.2.1", True, None)
     assert "--no-realtime" in refused.value.reason and "\n" not in refused.value.reason
 
 
@@ -320,7 +321,9 @@ def _fake_run(monkeypatch: pytest.MonkeyPatch, error: BaseException, ticks: int,
     panda = replace(load_panda_model(), limits=FR3)
     q = panda.q_home
     robot = _FakeRobot(q, error, ticks)
-    monkeypatch.setattr(fci_executor, "connect", lambda *a, **k: robot)
+    monkeypatch.setattr(fci_executor, "probe", lambda *a, **k: 10)
+    monkeypatch.setattr(fci_executor, "client_connector",
+                        lambda model: lambda *a: PylibfrankaClient(pylibfranka, robot))
     m = 100
     zeros = np.zeros((m, 7))
     reference = JointReference(np.arange(m) * 1e-3, np.tile(q, (m, 1)), zeros, zeros)
