@@ -84,7 +84,11 @@ def main() -> int:
     parser.add_argument("--modes", default="position,torque")
     parser.add_argument("--sim-cpu", type=int, default=1)
     parser.add_argument("--cutctl-cpu", type=int, default=0)
+    parser.add_argument("--no-pin", action="store_true", help="no taskset (a loaded machine "
+                        "can starve a pinned simulator past libfranka's 1 s timeout)")
     args = parser.parse_args()
+    if args.no_pin:
+        args.sim_cpu = args.cutctl_cpu = None
     process = None
     host = args.host
     if host is None:

@@ -14,6 +14,7 @@ process that answers libfranka's Connect as a robot of the other generation does
 from __future__ import annotations
 
 import contextlib
+import gc
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -143,6 +144,7 @@ class _Robot:
             raise self.stop_raises
 
     def _loop(self, callback: Any, position: bool) -> None:
+        self.gc_during = (gc.isenabled(), gc.get_freeze_count())
         k, tau_d = 0, [0.0] * 7
         while True:
             if self.raise_after is not None and k == self.raise_after:
@@ -233,6 +235,9 @@ def test_panda_position_session_makes_libfranka_0_9s_calls(
     assert fci["client"] == {"package": "panda-python", "version": "1.1.1",
                              "libfranka": client_panda_py.bundled_libfranka(), "protocol": 5}
     assert fci["robot_model"] == "panda" and fci["lost_cycles"] == 0
+    # No garbage collection in the loop: disabled, the heap frozen; restored after.
+    assert robot.gc_during[0] is False and robot.gc_during[1] > 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0
     assert set(fci["tick_us"]["own"]) == {"median", "p99", "p99.9", "max"}
 
 
