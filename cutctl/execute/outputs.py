@@ -26,6 +26,8 @@ IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
 # reach_margin [m], joint_limit_margin [rad].
 MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
+# A robot run's approach to the start, as measured (cutctl.fci.executor).
+APPROACH_LOG_KEYS = ("approach_t", "approach_q", "approach_qd", "approach_tau")
 # A robot run with an F/T sensor (--ft, cutctl.fci.force.FT_LOG_KEYS): the raw wrench in
 # the sensor frame (M, 6) [N, N m], its sequence (M,) int64, receive time (M,) int64
 # [monotonic ns] and age at the tick (M,) [s].
@@ -33,12 +35,13 @@ FT_LOG_KEYS = ("ft_raw", "ft_sequence", "ft_receive_ns", "ft_age_s")
 
 
 def log_arrays(log: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """What log.npz holds of a result's log: ``LOG_KEYS``, the margins and a robot
-    run's F/T keys, in that order (none without an IK: a run refused before it writes no
-    log)."""
+    """What log.npz holds of a result's log: ``LOG_KEYS``, the margins, and a robot
+    run's measured approach and F/T keys, in that order (none without an IK: a run
+    refused before it writes no log)."""
     if "q_ref" not in log:
         return {}
-    return {k: log[k] for k in (*LOG_KEYS, *MARGIN_LOG_KEYS, *FT_LOG_KEYS) if k in log}
+    keys = (*LOG_KEYS, *MARGIN_LOG_KEYS, *APPROACH_LOG_KEYS, *FT_LOG_KEYS)
+    return {k: log[k] for k in keys if k in log}
 
 
 def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]

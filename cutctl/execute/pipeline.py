@@ -655,6 +655,9 @@ def execution_report(run: CheckedRun, stage: ExecutorStage) -> ExecutionResult:
         stage_s["total_s"] = time.perf_counter() - run.wall_start
         report["timing"] = {"stages": stage_s}
         report["executor"] = stage.executor
+        if record is None and isinstance(stage.refusal, ExecutionFault) and isinstance(
+                stage.refusal.record, ExecutionRecord):  # a robot's approach, as measured
+            log.update(_approach_log(stage.refusal.record))
         if record is not None:  # stopped mid-run
             m = len(record.t)
             log.update({key: value[:m] for key, value in log.items()})
@@ -702,10 +705,15 @@ def execution_report(run: CheckedRun, stage: ExecutorStage) -> ExecutionResult:
 
 def _record_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
     """The executed part of log.npz: q, qd, tau, pose_sim, force, torque, in_tissue, and
-    the F/T sensor keys of a robot run that had one."""
+    a robot run's measured approach and F/T sensor keys."""
     return {"q": record.q, "qd": record.qd, "tau": record.tau, "pose_sim": record.pose_sim,
             "force": record.force, "torque": record.torque, "in_tissue": record.in_tissue,
-            **_ft_log(record)}
+            **_ft_log(record), **_approach_log(record)}
+
+
+def _approach_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
+    """A robot run's approach to the start, as measured (``outputs.APPROACH_LOG_KEYS``)."""
+    return {key: value for key, value in record.extra.items() if key.startswith("approach_")}
 
 
 def _scene_section(config: SceneConfig) -> dict[str, Any]:

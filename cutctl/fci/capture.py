@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from cutctl.errors import ExecutionRefused, InputError
-from cutctl.fci.connection import CONNECT_TIMEOUT_S, connect, one_line
+from cutctl.fci.client import check_generation, client_connector
+from cutctl.fci.connection import CONNECT_TIMEOUT_S, one_line, probe
 from cutctl.robot.panda import PandaModel
 from cutctl.spatial import FloatArray
 
@@ -85,33 +86,39 @@ def tip_at_rest(panda: PandaModel, q: FloatArray, dq: FloatArray) -> TipCapture:
     return TipCapture(q_mean, tip, len(q), spread, max_speed)
 
 
-def read_window(robot: Any, window_s: float = REST_WINDOW_S) -> tuple[FloatArray, FloatArray]:
-    """(q, dq) of every state ``read_once`` gives during ``window_s`` [s], (k, 7) each."""
+def read_window(client: Any, window_s: float = REST_WINDOW_S) -> tuple[FloatArray, FloatArray]:
+    """(q, dq) of every state the client reads (``read_once``) during ``window_s`` [s],
+    (k, 7) each."""
     qs: list[list[float]] = []
     dqs: list[list[float]] = []
     end = time.monotonic() + window_s
     while time.monotonic() < end:
-        state = robot.read_once()
+        state = client.read_state()
         qs.append(list(state.q))
         dqs.append(list(state.dq))
     return np.array(qs).reshape(-1, 7), np.array(dqs).reshape(-1, 7)
 
 
-def capture_tip(host: str, panda: PandaModel, realtime: bool,
+def capture_tip(host: str, panda: PandaModel, realtime: bool, robot_model: str = "fr3",
                 window_s: float = REST_WINDOW_S,
                 timeout_s: float = CONNECT_TIMEOUT_S) -> TipCapture:
-    """Connect to ``host``, capture the tip at rest (module docstring), disconnect.
+    """Connect to ``host`` through ``robot_model``'s client (:mod:`cutctl.fci.client`),
+    capture the tip at rest (module docstring), disconnect.
 
     Raises:
         ExecutionRefused: the robot cannot be reached or stops answering.
-        InputError: the arm moved during the window.
+        InputError: the arm moved during the window; the client is missing or the robot
+            is of the other generation.
     """
-    robot = connect(host, realtime, timeout_s)
+    connect = client_connector(robot_model)
+    protocol = probe(host, timeout_s=timeout_s)
+    check_generation(host, robot_model, protocol)
+    client = connect(host, realtime, protocol)
     try:
-        q, dq = read_window(robot, window_s)
+        q, dq = read_window(client, window_s)
     except Exception as exc:  # pylibfranka's own hierarchy (NetworkException, ...)
         raise ExecutionRefused(f"robot {host} stopped answering during a capture: "
                                f"{one_line(exc)}", {"stage": "capture", "host": host}) from exc
     finally:
-        del robot  # closes the connection
+        client.close()
     return tip_at_rest(panda, q, dq)

@@ -209,14 +209,15 @@ def run_register(args: argparse.Namespace) -> int:
     require_writable_dir(output.parent if str(output.parent) else Path("."), f"-o {output}")
     from cutctl.execute.check import load_placed_panda
     from cutctl.fci.capture import capture_tip
-    from cutctl.fci.connection import import_pylibfranka
+    from cutctl.fci.client import client_connector
     from cutctl.fci.registration import register_points
 
-    import_pylibfranka()
+    client_connector(args.robot_model)  # its client installed, or one line naming the extra
     base = load_placed_panda(args.scene)
 
     def capture() -> Any:
-        return capture_tip(args.robot, base, realtime=not args.no_realtime)
+        return capture_tip(args.robot, base, realtime=not args.no_realtime,
+                           robot_model=args.robot_model)
 
     captures = capture_marks(names, design, capture, args.unattended, sys.stdin, sys.stderr)
     captured = np.array([c.tip for c in captures])
