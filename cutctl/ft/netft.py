@@ -8,9 +8,12 @@ own ``/netftapi2.xml`` (cfgcpf, cfgcpt and its force and torque units, read over
 cutctl's reader thread takes pynetft's samples (``Client.samples``, at most 1 kHz:
 ``sample_rate_limit_hz``) and publishes (rdt_sequence, received_at_ns, wrench in N and
 N m); pynetft stamps ``received_at_ns`` on the monotonic clock. Bias is RDT command
-0x0042 (``Client.bias``). The client fails stop (``RecoveryPolicy.FAIL_STOP``): a box
-that falls silent for ``receive_timeout`` ends the stream instead of reconnecting, so
-the run stops. Lost (sequence gaps) and out-of-order counts come from ``Client.health``.
+0x0042 (``Client.bias``). pynetft reconnects after a silence (its default policy) and
+cutctl's reader waits through it: whether the sensor is dead is the tick's decision
+alone (:class:`cutctl.ft.source.SampleLog`, by the age of the latest sample), since a
+process that was not scheduled for a while (a loaded machine) looks like a silent box
+to pynetft's own timer while the records wait in the socket. Lost (sequence gaps) and
+out-of-order counts come from ``Client.health``.
 
 The public ``Sample`` costs its conversion from the native record (two enum names,
 tuples; ~70 us of GIL per record measured on a loaded 2-core machine), paid in the
@@ -31,7 +34,7 @@ FORCE_TO_N = {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605, "klbf": 4448.22161526
               "kgf": 9.80665}
 TORQUE_TO_NM = {"N-m": 1.0, "N-mm": 1e-3, "kN-m": 1e3, "lbf-in": 0.1129848290276167,
                 "lbf-ft": 1.3558179483314004, "kgf-cm": 0.0980665}
-RECEIVE_TIMEOUT_S = 0.4  # [s] pynetft's silence timeout (fail stop): cutctl's STALL_S
+RECEIVE_TIMEOUT_S = 0.4  # [s] pynetft's silence before it reconnects: cutctl's STALL_S
 MAX_DELIVERY_HZ = 1000.0  # [Hz] samples handed to Python (the control rate)
 
 
@@ -66,7 +69,7 @@ class NetFtSource(ForceSource):
         config = netft.Config(sensor_host=spec.host, rdt_port=spec.port,
                               http_port=spec.http_port, receive_timeout=RECEIVE_TIMEOUT_S,
                               sample_rate_limit_hz=MAX_DELIVERY_HZ,
-                              recovery_policy=netft.RecoveryPolicy.FAIL_STOP,
+                              recovery_policy=netft.RecoveryPolicy.RECONNECT,
                               calibration_override=calibration)
         try:
             self._client = netft.Client(config)
@@ -76,9 +79,16 @@ class NetFtSource(ForceSource):
                                    ) from exc
 
     def _read_loop(self) -> None:
+        while not self._stopping.is_set():
+            try:
+                self._read_samples()
+            except TimeoutError:
+                continue  # a silence: the tick's stall check decides, the reader waits on
+
+    def _read_samples(self) -> None:
         force_to_n, torque_to_nm = FORCE_TO_N, TORQUE_TO_NM
         scale_f = scale_t = None
-        for sample in self._client.samples(timeout=RECEIVE_TIMEOUT_S * 2):
+        for sample in self._client.samples(timeout=RECEIVE_TIMEOUT_S):
             if self._stopping.is_set():
                 return
             if scale_f is None:  # the units are fixed for a run (the box's or N, N m)

@@ -15,7 +15,8 @@ tuple into preallocated arrays (wrench, sequence, receive time, tick time) and r
 :class:`cutctl.errors.ForceSensorError` when the sample is older than ``stall_s`` or the
 reader has failed, so the executor stops the robot (a dead sensor: no new sample for
 ``stall_s`` = 0.4 s, inside the 0.5 s the robot must be stopped by; shorter trips on
-a loaded machine). At tick
+a loaded machine), judged only at ticks that follow the previous one within 50 ms (after
+a longer gap the whole process was not running, the reader thread included). At tick
 ``bias_tick`` it asks the reader thread to bias the sensor (the tick never waits on the
 driver). The sample age per tick is tick_ns - receive_ns.
 """
@@ -36,6 +37,9 @@ from cutctl.stats import median, percentile
 STALL_S = 0.4  # [s] no new sample for this long: the sensor is dead, the robot stops
 FIRST_SAMPLE_TIMEOUT_S = 2.0  # [s] a source that sends nothing by then is refused
 NO_SAMPLE = (-1, 0, (0.0,) * 6)
+# [ns] a tick after a longer gap of the loop itself (this process not scheduled) does not
+# judge the sensor's age: the reader thread, stalled with it, gets the next tick's chance.
+LIVE_GAP_NS = 50_000_000
 
 
 class ForceSource:
@@ -168,6 +172,7 @@ class SampleLog:
         self.tick_ns = np.zeros(self.ticks, dtype=np.int64)
         self._stall_ns = int(self.stall_s * 1e9)
         self._bias_tick = -1 if self.bias_tick is None else self.bias_tick
+        self._previous_ns = 0
 
     def record(self, k: int) -> None:
         """Tick k: copy the latest sample; stop the run on a stale or failed sensor.
@@ -181,7 +186,9 @@ class SampleLog:
         self.sequence[k] = sequence
         self.receive_ns[k] = receive_ns
         self.tick_ns[k] = now
-        if now - receive_ns > self._stall_ns or self.source.failure is not None:
+        previous, self._previous_ns = self._previous_ns, now
+        if self.source.failure is not None or (
+                now - receive_ns > self._stall_ns and now - previous < LIVE_GAP_NS):
             self._fail(now - receive_ns)
         if k == self._bias_tick:
             self.source.request_bias()

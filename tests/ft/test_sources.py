@@ -15,7 +15,7 @@ import pytest
 from cutctl.errors import ExecutionRefused, ForceSensorError
 from cutctl.ft.bota import BotaSource
 from cutctl.ft.netft import NetFtSource
-from cutctl.ft.source import SampleLog
+from cutctl.ft.source import ForceSource, SampleLog
 from cutctl.ft.spec import parse_ft_spec
 
 from .rdt_double import RdtDouble
@@ -108,12 +108,12 @@ def test_bota_dummy_sensor_streams(tmp_path: Path) -> None:
     source.start()
     try:
         first = source.latest[0]
-        time.sleep(0.5)
+        time.sleep(1.0)
         sequence, receive_ns, wrench = source.latest
         report = source.report()
     finally:
         source.close()
-    # ~270 Hz (the dummy's 3704 us step): > 50 new frames in 0.5 s even on a loaded machine.
+    # ~270 Hz (the dummy's 3704 us step): > 50 new frames in 1 s even on a loaded machine.
     assert sequence - first > 50 and report["expected_timestep_us"] > 0
     assert len(wrench) == 6 and np.all(np.isfinite(wrench)) and receive_ns > 0
     assert report["source"] == "bota" and report["coarse"] is False
@@ -124,3 +124,21 @@ def test_a_bad_bota_configuration_is_refused(tmp_path: Path) -> None:
     config.write_text("{}")
     with pytest.raises(ExecutionRefused, match="bota-driver"):
         BotaSource(parse_ft_spec(f"bota:{config}")).start()
+
+
+class _Frozen(ForceSource):
+    """A source whose one sample never changes (a dead sensor), no driver."""
+
+    def __init__(self, age_s: float) -> None:
+        super().__init__(parse_ft_spec("netft:192.0.2.1"))
+        self.latest = (7, time.monotonic_ns() - int(age_s * 1e9), (1.0,) * 6)
+
+
+def test_a_stale_sample_after_a_gap_of_the_loop_itself_gets_one_more_tick() -> None:
+    log = SampleLog(_Frozen(age_s=1.0), 10)
+    log.record(0)  # the first tick (no previous one): not judged
+    time.sleep(0.06)  # the loop itself stalled > 50 ms (this process not scheduled)
+    log.record(1)  # not judged either: the reader gets its chance
+    with pytest.raises(ForceSensorError, match=r"stalled: last sample 1\.0"):
+        log.record(2)  # a live tick right after: the sample is still 1 s old
+    assert list(log.sequence[:3]) == [7, 7, 7]
