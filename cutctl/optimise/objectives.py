@@ -11,6 +11,8 @@ and features") into one number, larger is better:
 | ``match:FEATURE:SUBJECT``     | g = −|f − f_SUBJECT| (a human trial's value, e.g. ``SA``)   |
 | ``match:FEATURE:surgeons``    | … target = mean over the surgeons (``trainees`` likewise)  |
 | ``match:FEATURE=VALUE``       | … target = VALUE (or ``match:FEATURE`` with ``--target``)  |
+| ``match:SUBJECT``             | g = −‖z − z_SUBJECT‖ over the four model features          |
+| ``match:surgeons``            | … target = mean z over the surgeons (``trainees`` likewise)|
 | ``expert:A``                  | g = 1-NN regression of expert A's score (0..3)             |
 
 FEATURE is one of Amplitude, Consistency, Smoothness, Energy, Confidence (the raw
@@ -20,6 +22,18 @@ human reference population). Names are case-insensitive.
 The match objective is the negative absolute distance, so its value reads in the
 feature's own units (−0.02: 0.02 away from the target) and peaks, at 0, exactly
 at the target.
+
+Subject match (``match:SUBJECT``, issue 20): the whole force profile of one human
+trial, not one feature. g = −d with
+
+    d = √(Σ_{f ∈ A, C, S, E} (z_f − z_f,SUBJECT)²),
+
+z the z-scores of Amplitude, Consistency, Smoothness and Energy (the four features
+the HMM gives; Confidence is a combination of two of them and would count them
+twice) against the 18 human trials, so one unit is one human standard deviation
+along every axis. ``match:surgeons`` / ``match:trainees`` take the target as the mean
+z of the group's trials. It is the distance by which :mod:`cutctl.optimise.coverage`
+judges how near the robot comes to each human.
 
 Expert objective: 1-nearest-neighbour regression of the expert's score on
 (Amplitude, Consistency) over the 15 expert-scored human trials. The distance is
@@ -39,14 +53,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from cutctl.errors import InputError
-from cutctl.forces.feature_names import FEATURE_NAMES
+from cutctl.forces.feature_names import FEATURE_NAMES, MODEL_FEATURES
 
 Z_SUFFIX = "_z"
 EXPERT_FEATURES: tuple[str, str] = ("Amplitude", "Consistency")
 GROUP_TARGETS = ("surgeons", "trainees")
 
 VALID_FORMS = ("FEATURE", "max:FEATURE", "min:FEATURE", "match:FEATURE:SUBJECT",
-               "match:FEATURE:surgeons|trainees", "match:FEATURE=VALUE", "expert:A|B|C|D")
+               "match:FEATURE:surgeons|trainees", "match:FEATURE=VALUE", "match:SUBJECT",
+               "match:surgeons|trainees", "expert:A|B|C|D")
 
 
 class FeatureValues(Protocol):
@@ -171,6 +186,59 @@ class MatchObjective(Objective):
 
 
 @dataclass(frozen=True, eq=False)
+class SubjectObjective(Objective):
+    """Match a human trial (or a group's mean) in z over the four model features:
+    g = −‖z − target‖₂ (0 at the target; one unit = one human standard deviation).
+
+    Attributes:
+        target: (4,) target z-scores of Amplitude, Consistency, Smoothness, Energy.
+        target_source: Subject id, or ``surgeons`` / ``trainees``.
+    """
+
+    target: np.ndarray
+    target_source: str
+
+    @property
+    def spec(self) -> str:
+        return f"match:{self.target_source}"
+
+    def distance(self, features: FeatureValues) -> float:
+        """d, the Euclidean distance in z over MODEL_FEATURES [human std]."""
+        z = np.array([float(features.z[name]) for name in MODEL_FEATURES])
+        return float(np.sqrt(np.sum((z - self.target) ** 2)))
+
+    def score(self, features: FeatureValues) -> float:
+        return -self.distance(features)
+
+    def describe(self) -> dict[str, Any]:
+        return {"spec": self.spec, "kind": "match_subject",
+                "features": [name + Z_SUFFIX for name in MODEL_FEATURES],
+                "target": [float(v) for v in self.target], "target_source": self.target_source}
+
+
+def subject_objective(who: str, reference: ReferenceLike | None = None) -> SubjectObjective:
+    """The ``match:SUBJECT`` objective of a subject id or ``surgeons`` / ``trainees``.
+
+    Raises:
+        InputError: Unknown subject, listing the valid ones.
+    """
+    ref = reference if reference is not None else _load_reference()
+    z = np.stack([np.asarray(ref.z[name], dtype=np.float64) for name in MODEL_FEATURES],
+                 axis=-1)  # (18, 4)
+    subjects = [str(s) for s in np.asarray(ref.subjects)]
+    key = who.strip()
+    if key.lower() in GROUP_TARGETS:
+        surgeon = np.asarray(ref.is_surgeon, dtype=bool)
+        mask = surgeon if key.lower() == "surgeons" else ~surgeon
+        return SubjectObjective(z[mask].mean(axis=0), key.lower())
+    for index, subject in enumerate(subjects):
+        if subject.lower() == key.lower():
+            return SubjectObjective(z[index].copy(), subject)
+    raise InputError(f"unknown subject '{who}' (valid: {', '.join(subjects)}, "
+                     f"{', '.join(GROUP_TARGETS)})")
+
+
+@dataclass(frozen=True, eq=False)
 class ExpertObjective(Objective):
     """1-NN regression of one expert's score on z-scored (Amplitude, Consistency).
 
@@ -277,7 +345,13 @@ def parse_objective(name: str, target: float | None = None,
 
 
 def _parse_match(rest: str, target: float | None,
-                 reference: ReferenceLike | None) -> MatchObjective:
+                 reference: ReferenceLike | None) -> MatchObjective | SubjectObjective:
+    head = rest.partition(":")[0].partition("=")[0].strip()
+    is_feature = any(head.lower() in (n.lower(), (n + Z_SUFFIX).lower()) for n in FEATURE_NAMES)
+    if not is_feature and ":" not in rest and "=" not in rest:
+        if target is not None:
+            raise InputError("--target does not go with a match:SUBJECT objective")
+        return subject_objective(rest, reference)
     if "=" in rest:
         feature_token, _, value_text = rest.partition("=")
         if target is not None:

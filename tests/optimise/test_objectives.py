@@ -150,3 +150,34 @@ def test_real_human_reference_expert_objective() -> None:
         f = feats(z={"Amplitude": float(ref.z["Amplitude"][i]),
                      "Consistency": float(ref.z["Consistency"][i])})
         assert obj.score(f) == ref.expert_scores[0, i]
+
+
+def test_subject_match_is_the_z_distance_over_the_four_model_features() -> None:
+    from cutctl.optimise.objectives import SubjectObjective
+
+    z = {name: np.asarray(REF.z[name], dtype=float) for name in FEATURE_NAMES}
+    subjects = [str(s) for s in REF.subjects]
+    index = subjects.index("SA")
+    obj = parse_objective("match:sa", reference=REF)
+    assert isinstance(obj, SubjectObjective) and obj.spec == "match:SA"
+    at_target = feats(z={name: float(z[name][index]) for name in FEATURE_NAMES})
+    assert obj.score(at_target) == pytest.approx(0.0, abs=1e-12)
+    # 3-4-0-0 away along Amplitude and Energy: distance 5; Confidence does not count.
+    moved = dict(at_target.z)
+    moved["Amplitude"] += 3.0
+    moved["Energy"] -= 4.0
+    moved["Confidence"] += 100.0
+    assert obj.score(feats(z=moved)) == pytest.approx(-5.0, rel=1e-12)
+    assert parse_objective(obj.spec, reference=REF).spec == obj.spec
+    surgeon = np.asarray(REF.is_surgeon, dtype=bool)
+    group = parse_objective("match:Surgeons", reference=REF)
+    mean = {name: float(np.mean(z[name][surgeon])) for name in FEATURE_NAMES}
+    assert group.spec == "match:surgeons"
+    assert group.score(feats(z=mean)) == pytest.approx(0.0, abs=1e-12)
+    trainees = parse_objective("match:trainees", reference=REF)
+    rest = {name: float(np.mean(z[name][~surgeon])) for name in FEATURE_NAMES}
+    assert trainees.score(feats(z=rest)) == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(InputError, match="unknown subject"):
+        parse_objective("match:ZZ", reference=REF)
+    with pytest.raises(InputError, match="--target"):
+        parse_objective("match:SA", target=0.3, reference=REF)
