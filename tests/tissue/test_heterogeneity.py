@@ -90,6 +90,7 @@ def test_lab_without_spread_or_stick_slip_is_the_ideal_model(config: TissueConfi
     motion = excision(sawing=Sawing(frequency=3.0))
     ideal = drive(build_tissue_model("cutting", config), motion)
     flat = drive(lab_model(config, 3, toughness_cv=0.0, stick_slip_amplitude=0.0,
+                           between_trial_cv=0.0, relaxation_time=0.0,
                            mean_toughness=config.cutting.fracture_toughness), motion)
     assert np.array_equal(ideal.force, flat.force)
     assert np.array_equal(ideal.torque, flat.torque)

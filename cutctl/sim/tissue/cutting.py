@@ -311,8 +311,10 @@ class CuttingModel:
         self._thickness = phantom.thickness  # [m]
         self._edge = blade.edge_length  # [m]
         # R0: the homogeneous (ideal) phantom's toughness, or the lab phantom's mean.
-        nominal = (params.fracture_toughness if heterogeneity is None
-                   else heterogeneity.mean_toughness)
+        # With a lab phantom: this trial's sheet-and-blade mean (R0 times the trial's
+        # lognormal factor), which also sets the cap and the Maxwell spring below.
+        nominal = (params.fracture_toughness if self._field is None
+                   else self._field.sheet_mean)
         self._toughness = nominal  # [N/m]
         self._mu = params.friction_coefficient
         self._k = params.wall_stiffness  # [N/m^2]
@@ -320,7 +322,10 @@ class CuttingModel:
         self._b = params.wall_viscosity  # [N s/m^2]
         self._clamp = params.wall_stiffness * blade.thickness  # q [N/m]
         self._eps2 = params.regularisation_speed**2  # [m^2/s^2]
-        self._tau = params.relaxation_time  # [s]
+        # The lab phantom's own relaxation time where it has one (ideal: cutting's).
+        relaxation = (heterogeneity.relaxation_time if heterogeneity is not None
+                      and heterogeneity.relaxation_time > 0.0 else params.relaxation_time)
+        self._tau = relaxation  # [s]
         self._creep_rate = 1.0 / params.kerf_creep_time  # [1/s]
         self._inv_realign = 1.0 / params.kerf_realign_length  # [1/m]
         self._lookahead = params.kerf_lookahead  # [m]
@@ -328,7 +333,7 @@ class CuttingModel:
         self._c_max = ((0.5 * nominal + 2.0 * params.friction_coefficient
                         * self._clamp) / params.regularisation_speed
                        + params.wall_viscosity)  # [N s/m^2]
-        self._stiffness = self._c_max / params.relaxation_time  # K [N/m^2]
+        self._stiffness = self._c_max / relaxation  # K [N/m^2]
         self._alpha_dt = -1.0
         self._alpha = 0.0
         self._diag = (0.0,) * 5

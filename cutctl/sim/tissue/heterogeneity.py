@@ -70,6 +70,7 @@ import numpy as np
 from cutctl.sim.tissue.validation import check_fields
 from cutctl.spatial import FloatArray
 
+TRIAL_STREAM = 0x5EE7  # second word of the sheet-and-blade draw's seed: its own stream
 KERNEL_WIDTHS = 4.0  # the kernel is cut (and the noise grid padded) at 4 ℓ/√2
 FIELD_STREAM = 0x71551E  # second word of the field's seed: its own stream, not the sensor's
 JITTER_COUNT = 4096  # cycle-length draws kept per model (cycled: ~4 m of cut at ℓ_s 1 mm)
@@ -87,6 +88,11 @@ class HeterogeneityParameters:
         field_cell: Side of the field's grid cells [m].
         stick_slip_amplitude: a, the load factor swings over [1 − a, 1 + a] [-].
         stick_slip_length: ℓ_s, mean crack advance per stick–slip cycle [m].
+        between_trial_cv: CV_b, coefficient of variation of the sheet-and-blade factor
+            drawn once per trial (lognormal, mean 1) [-]; 0: every trial the same sheet.
+        relaxation_time: τ of the lab phantom's Maxwell element [s] (in place of
+            ``cutting.relaxation_time``, which the ideal phantom keeps); 0: the same as
+            the ideal's.
     """
 
     mean_toughness: float = field(metadata={"min": 0.0})  # [J/m^2]
@@ -95,6 +101,8 @@ class HeterogeneityParameters:
     field_cell: float = field(metadata={"min": 1e-4, "max": 0.01})  # [m]
     stick_slip_amplitude: float = field(metadata={"min": 0.0, "max": 0.95})  # [-]
     stick_slip_length: float = field(metadata={"min": 1e-5, "max": 0.1})  # [m]
+    between_trial_cv: float = field(default=0.0, metadata={"min": 0.0, "max": 3.0})  # [-]
+    relaxation_time: float = field(default=0.0, metadata={"min": 0.0, "max": 10.0})  # [s]
 
     def __post_init__(self) -> None:
         check_fields(self, "heterogeneity.")
@@ -145,6 +153,22 @@ def correlate_symmetric(values: FloatArray, kernel: FloatArray, axis: int) -> Fl
     return np.moveaxis(out, -1, axis)
 
 
+def lognormal_sigma(cv: float) -> float:
+    """σ of ln X for a lognormal X of coefficient of variation ``cv``: √(ln(1 + CV²))."""
+    return math.sqrt(math.log1p(cv * cv))
+
+
+def trial_factor(cv: float, seed: int) -> float:
+    """The trial's sheet-and-blade factor b = exp(σ·z − σ²/2), z ~ N(0, 1) from
+    ``default_rng([seed, TRIAL_STREAM])``: lognormal, E[b] = 1, CV(b) = ``cv``
+    (1 exactly for cv = 0, without drawing)."""
+    if cv <= 0.0:
+        return 1.0
+    sigma = lognormal_sigma(cv)
+    z = float(np.random.default_rng([int(seed), TRIAL_STREAM]).standard_normal())
+    return math.exp(sigma * z - 0.5 * sigma * sigma)
+
+
 class ToughnessField:
     """Seeded lognormal toughness over the phantom's top face, read bilinearly.
 
@@ -167,8 +191,10 @@ class ToughnessField:
         self.ny = max(2, math.ceil(width / cell - 1e-9))
         rng = np.random.default_rng([self.seed, FIELD_STREAM])
         self.gaussian = gaussian_field((self.nx, self.ny), params.correlation_length / cell, rng)
+        self.trial_factor = trial_factor(params.between_trial_cv, self.seed)  # [-]
+        self.sheet_mean = mean * self.trial_factor  # [N/m] this trial's sheet and blade
         log_sigma = math.sqrt(math.log1p(params.toughness_cv**2))
-        values = mean * np.exp(log_sigma * self.gaussian - 0.5 * log_sigma**2)
+        values = self.sheet_mean * np.exp(log_sigma * self.gaussian - 0.5 * log_sigma**2)
         self.values: FloatArray = values  # (nx, ny) [N/m], cell (i, j) centred as the kerf map's
         self.max = float(values.max())  # [N/m]
         # Cycle lengths of the stick-slip, as fractions of l_s: 0.5 + U[0, 1).
