@@ -57,6 +57,7 @@ SWEEP_SEEDS = 3
 BO_SEED = 0
 BO_ITERATIONS = 6
 NEAREST_FEATURES = ("Consistency", "Smoothness", "Energy")
+SUBJECT_BO = "match:SA"  # BO of the rho whose forces resemble surgeon SA (issue 20)
 FEATURES = FEATURE_NAMES
 
 
@@ -107,7 +108,7 @@ def run_experiments(args: argparse.Namespace, out: Path) -> None:
     print(f"reproduce_paper: sweep {SWEEP_RHO} x {SWEEP_SEEDS} seeds", flush=True)
     run_commands([("sweep", sweep)], 1, out / "commands.log")
     runs = []
-    for objective in ("Smoothness", *(f"expert:{e}" for e in EXPERTS)):
+    for objective in ("Smoothness", *(f"expert:{e}" for e in EXPERTS), SUBJECT_BO):
         directory = out / f"bo_{objective.replace(':', '_')}"
         argv = cutctl("bo", "--objective", objective, "--iterations", str(BO_ITERATIONS),
                       "--seed", str(BO_SEED), "--out", str(directory), *common)
@@ -189,8 +190,43 @@ def analyse(out: Path) -> dict[str, Any]:
                             "surgeons_rho": [h["rho_equivalent_without_energy"] for h in humans
                                              if h["surgeon"]],
                             "trainees_rho_median": float(np.median(trainees_cs))}}
+    result["subject_match"] = _subject_match(ok, grid, ref)
+    subject_bo = out / f"bo_{SUBJECT_BO.replace(':', '_')}" / "bo_result.json"
+    if subject_bo.exists():
+        result["subject_bo"] = {"objective": SUBJECT_BO,
+                                **_bo_summary(json.loads(subject_bo.read_text()))}
     result["bo_trials_pearson"] = _bo_pearson(out, ok)
     return result
+
+
+def _subject_match(ok: list[Any], grid: list[float], ref: Any) -> dict[str, Any]:
+    """Each human's nearest robot trial and best rho in the ``match:SUBJECT`` distance
+    (z over Amplitude, Consistency, Smoothness, Energy): the best rho is the rho whose
+    seeds' median distance to the human is least; then the surgeons' against the
+    trainees' best rho."""
+    from cutctl.forces.feature_names import MODEL_FEATURES
+    from cutctl.optimise.profile_targets import coverage, feature_matrix
+
+    human_z = feature_matrix(ref.z)
+    robot_z = np.array([[t.z[k] for k in MODEL_FEATURES] for t in ok])
+    rho = np.array([t.rho for t in ok])
+    cover = coverage(human_z, robot_z)
+    d = np.sqrt(((human_z[:, None, :] - robot_z[None, :, :]) ** 2).sum(-1))
+    per_rho = np.array([[float(np.median(d[h, np.isclose(rho, v)])) for v in grid]
+                        for h in range(len(human_z))])
+    rows = []
+    for h, subject in enumerate(ref.subjects):
+        best = int(np.argmin(per_rho[h]))
+        rows.append({"subject": str(subject), "surgeon": bool(ref.is_surgeon[h]),
+                     "nearest_rho": float(rho[cover.nearest[h]]),
+                     "nearest_distance": float(cover.distance[h]),
+                     "best_rho": float(grid[best]), "best_rho_distance": float(per_rho[h, best])})
+    surgeons = [r["best_rho"] for r in rows if r["surgeon"]]
+    trainees = [r["best_rho"] for r in rows if not r["surgeon"]]
+    return {"trials": rows, "coverage_median": cover.median, "coverage_max": cover.worst,
+            "surgeons_best_rho": surgeons, "trainees_best_rho_median": float(np.median(trainees)),
+            "trainees_best_rho_quartiles": [float(np.percentile(trainees, 25)),
+                                            float(np.percentile(trainees, 75))]}
 
 
 def _bo_summary(bo: dict[str, Any]) -> dict[str, Any]:
@@ -296,6 +332,30 @@ def markdown(result: dict[str, Any], args: argparse.Namespace) -> str:
         f"median {humans['without_energy']['trainees_rho_median']:.2f} | "
         f"{'yes' if humans['surgeons_above_trainee_median'] else 'no'} "
         f"({'yes' if above_without_energy else 'no'} without Energy) |")
+    match = result["subject_match"]
+    lines += [
+        "",
+        "## Each human's nearest robot trial and best rho (z over A, C, S, E)",
+        "",
+        f"Coverage: median {match['coverage_median']:.2f}, largest {match['coverage_max']:.2f} "
+        f"(the distance `match:SUBJECT` scores). Best rho: the rho whose seeds' median "
+        f"distance is least. Surgeons' best rho "
+        f"{', '.join(f'{v:.2f}' for v in match['surgeons_best_rho'])}; trainees' median "
+        f"{match['trainees_best_rho_median']:.2f} (quartiles "
+        f"{match['trainees_best_rho_quartiles'][0]:.2f}-"
+        f"{match['trainees_best_rho_quartiles'][1]:.2f})."
+        + (f" `bo --objective {result['subject_bo']['objective']}`: recommended rho "
+           f"{fmt(result['subject_bo']['recommended_rho'], '.2f')}, best sample rho "
+           f"{fmt(result['subject_bo']['best_rho'], '.2f')} (distance "
+           f"{fmt(-(result['subject_bo']['best_value'] or 0.0), '.2f')})."
+           if "subject_bo" in result else ""),
+        "",
+        "| human | nearest trial's rho | distance | best rho | median distance there |",
+        "|---|---|---|---|---|",
+        *(f"| {r['subject']}{' (surgeon)' if r['surgeon'] else ''} | {r['nearest_rho']:.2f} | "
+          f"{r['nearest_distance']:.2f} | {r['best_rho']:.2f} | {r['best_rho_distance']:.2f} |"
+          for r in match["trials"]),
+    ]
     lines += [
         "",
         "## Calibration targets (same sweep)",

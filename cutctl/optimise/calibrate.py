@@ -28,6 +28,19 @@ today's world bit for bit.
    are rescaled by k = med_h(A) / med_r(A) before J is taken, as if its
    toughness had been fitted already. The spread at a fixed rho then comes from
    the material (field, stick–slip) and the lab sensor only.
+   With ``--objective coverage`` (the default, issue 20) the candidates are scored
+   instead by how near the robot's trials come to *every* human trial: the robot's
+   rescaled features are z-scored against the humans and, for each human h, d_h is
+   the distance to its nearest robot trial in z over (A, C, S, E)
+   (:func:`cutctl.optimise.profile_targets.coverage`, the ``match:SUBJECT``
+   distance), scored by
+
+       J_cov = √(mean_h d_h²),
+
+   the root mean square of the 18 nearest distances (one human standard deviation
+   per unit). The candidate grid then also spans the issue-20 mechanisms: the
+   per-trial sheet-and-blade CV (``--between-cv``) and the lab phantom's relaxation
+   time (``--relaxation-time``), each from its literature range (robots/tissue.toml).
 2. **The force level** of the chosen candidate: the median Amplitude of the robot
    equals the human median (0.30).
 
@@ -160,6 +173,21 @@ def rescale_force_level(values: Mapping[str, np.ndarray], factor: float) -> dict
         score_features({name: out[name][i] for name in MODEL_FEATURES}, ref.mean,
                        ref.std)[0]["Confidence"] for i in range(out["Smoothness"].size)])
     return out
+
+
+def coverage_objective(values: Mapping[str, np.ndarray]) -> tuple[float, dict[str, float]]:
+    """J_cov of the module docstring of robot raw features (already at the force level
+    wanted) and its terms (``median``, ``max``: the median and largest d_h)."""
+    from cutctl.forces.feature_names import MODEL_FEATURES
+    from cutctl.forces.reference import human_reference
+    from cutctl.optimise.profile_targets import coverage, feature_matrix
+
+    ref = human_reference()
+    robot_z = {name: (np.asarray(values[name], dtype=float) - ref.mean[name]) / ref.std[name]
+               for name in MODEL_FEATURES}
+    cover = coverage(feature_matrix(ref.z), feature_matrix(robot_z))
+    return (float(np.sqrt(np.mean(cover.distance ** 2))),
+            {"median": cover.median, "max": cover.worst})
 
 
 def spread_objective(robot: Population, human: Population) -> tuple[float, dict[str, float]]:
@@ -362,6 +390,9 @@ class CalibrationSettings:
         correlation_length: Candidate correlation lengths [m].
         stick_slip_amplitude: Candidate stick–slip amplitudes.
         stick_slip_length: Candidate stick–slip cycle lengths [m].
+        between_trial_cv: Candidate sheet-and-blade CVs (empty: the base's).
+        relaxation_time: Candidate lab relaxation times [s] (empty: the base's).
+        objective: ``coverage`` (J_cov) or ``spread`` (J) scores the candidates.
         tolerance: Relative tolerance of the median Amplitude.
         max_steps: Most force-level sweeps after the screening.
         execute_options: Further ExecuteOptions keywords of every trial.
@@ -375,6 +406,9 @@ class CalibrationSettings:
     correlation_length: tuple[float, ...] = (0.005,)
     stick_slip_amplitude: tuple[float, ...] = (0.2, 0.4)
     stick_slip_length: tuple[float, ...] = (0.0025,)
+    between_trial_cv: tuple[float, ...] = ()
+    relaxation_time: tuple[float, ...] = ()
+    objective: str = "coverage"
     tolerance: float = 0.03
     max_steps: int = 3
     execute_options: Mapping[str, Any] = field(default_factory=dict)
@@ -439,13 +473,16 @@ class Candidate:
 def candidate_grid(settings: CalibrationSettings, base: Any) -> list[Candidate]:
     """The product of the candidate values, on the base ``[heterogeneity]``."""
     out = []
-    for cv, length, amplitude, cycle in itertools.product(
+    for cv, length, amplitude, cycle, between, tau in itertools.product(
             settings.cv, settings.correlation_length, settings.stick_slip_amplitude,
-            settings.stick_slip_length):
+            settings.stick_slip_length, settings.between_trial_cv or (base.between_trial_cv,),
+            settings.relaxation_time or (base.relaxation_time,)):
         het = replace(base, toughness_cv=float(cv), correlation_length=float(length),
-                      stick_slip_amplitude=float(amplitude), stick_slip_length=float(cycle))
+                      stick_slip_amplitude=float(amplitude), stick_slip_length=float(cycle),
+                      between_trial_cv=float(between), relaxation_time=float(tau))
         name = (f"cv{cv:g}_l{length * 1e3:g}mm_a{amplitude:g}_ls{cycle * 1e3:g}mm"
-                .replace(".", "p"))
+                + (f"_b{between:g}_tau{tau:g}s" if settings.between_trial_cv
+                   or settings.relaxation_time else "")).replace(".", "p")
         out.append(Candidate(name, het))
     return out
 
@@ -456,7 +493,9 @@ def heterogeneity_values(het: Any, toughness: float) -> dict[tuple[str, str], fl
             ("heterogeneity", "toughness_cv"): het.toughness_cv,
             ("heterogeneity", "correlation_length"): het.correlation_length,
             ("heterogeneity", "stick_slip_amplitude"): het.stick_slip_amplitude,
-            ("heterogeneity", "stick_slip_length"): het.stick_slip_length}
+            ("heterogeneity", "stick_slip_length"): het.stick_slip_length,
+            ("heterogeneity", "between_trial_cv"): het.between_trial_cv,
+            ("heterogeneity", "relaxation_time"): het.relaxation_time}
 
 
 def per_rho_statistics(records: Sequence[JournalRecord]) -> dict[str, dict[str, Any]]:
@@ -513,6 +552,8 @@ def validation_figures(records: Sequence[JournalRecord]) -> dict[str, Any]:
         "human_sd": {k: float(np.std(human[k], ddof=1)) for k in FEATURE_NAMES},
         "per_rho": per_rho,
         "correlations": correlations(records),
+        "coverage": (dict(zip(("rms", "terms"), coverage_objective(values), strict=True))
+                     if values["Amplitude"].size else None),
     }
 
 
@@ -557,8 +598,11 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
             continue
         candidate.amplitude = float(np.median(values["Amplitude"]))
         scaled = rescale_force_level(values, target / candidate.amplitude)
-        candidate.objective, candidate.terms = spread_objective(Population.of(scaled),
-                                                                human_population)
+        if settings.objective == "coverage":
+            candidate.objective, candidate.terms = coverage_objective(scaled)
+        else:
+            candidate.objective, candidate.terms = spread_objective(Population.of(scaled),
+                                                                    human_population)
     scored = [c for c in candidates if math.isfinite(c.objective)]
     if not scored:
         raise InputError("calibration: every candidate's trials failed (see the journals in "
@@ -605,14 +649,18 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
         + f"seeds 0..{settings.seeds - 1}.",
         "Held fixed: force_scale_N = " + f"{scale:g} N (robots/force_model.toml); fitted: the",
         "toughness, so that the robot's median Amplitude is the humans' (secant on sweeps),",
-        "and [heterogeneity], by the spread objective J of the module docstring over the",
+        f"and [heterogeneity], by the {settings.objective} objective of the module docstring "
+        "over the",
         f"candidates CV {settings.cv}, correlation length {settings.correlation_length} m,",
         f"stick-slip amplitude {settings.stick_slip_amplitude}, cycle "
-        f"{settings.stick_slip_length} m.",
+        f"{settings.stick_slip_length} m, sheet-and-blade CV "
+        f"{settings.between_trial_cv or 'as the base'}, relaxation time "
+        f"{settings.relaxation_time or 'as the base'} s.",
         f"Result: R = {fit.toughness:.1f} J/m^2 (R / force_scale_N = "
         f"{fit.toughness / scale:.1f} 1/m), CV {het.toughness_cv:g}, correlation length "
         f"{het.correlation_length:g} m,",
-        f"stick-slip {het.stick_slip_amplitude:g} over {het.stick_slip_length:g} m; "
+        f"stick-slip {het.stick_slip_amplitude:g} over {het.stick_slip_length:g} m, "
+        f"sheet CV {het.between_trial_cv:g}, tau {het.relaxation_time:g} s; "
         f"J = {best.objective:.3f}. Validation ({figures['trials']} trials):",
         f"median Amplitude {figures['median_amplitude']:.4f} vs human "
         f"{figures['human_median_amplitude']:.4f} "
@@ -630,6 +678,9 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
                      "correlation_length": list(settings.correlation_length),
                      "stick_slip_amplitude": list(settings.stick_slip_amplitude),
                      "stick_slip_length": list(settings.stick_slip_length),
+                     "between_trial_cv": list(settings.between_trial_cv),
+                     "relaxation_time": list(settings.relaxation_time),
+                     "objective": settings.objective,
                      "tolerance": settings.tolerance},
         "held_fixed": {"force_scale_N": scale},
         "human": {"median": dict(human_population.median), "iqr": dict(human_population.iqr)},
@@ -646,7 +697,9 @@ def run_calibration(settings: CalibrationSettings, base_path: Path | None, out: 
                    "toughness_cv": het.toughness_cv,
                    "correlation_length": het.correlation_length,
                    "stick_slip_amplitude": het.stick_slip_amplitude,
-                   "stick_slip_length": het.stick_slip_length},
+                   "stick_slip_length": het.stick_slip_length,
+                   "between_trial_cv": het.between_trial_cv,
+                   "relaxation_time": het.relaxation_time},
         "validation": figures,
         "wall_s": time.perf_counter() - started,
     }
@@ -692,6 +745,13 @@ def register(subparsers: Any) -> None:
                         help="candidate stick-slip amplitudes")
     parser.add_argument("--stick-slip-length", default="0.0025",
                         help="candidate stick-slip cycle lengths [m]")
+    parser.add_argument("--between-cv", default="",
+                        help="candidate per-trial sheet-and-blade CVs (default: the base's)")
+    parser.add_argument("--relaxation-time", default="",
+                        help="candidate lab relaxation times [s] (default: the base's)")
+    parser.add_argument("--objective", choices=("coverage", "spread"), default="coverage",
+                        help="how candidates are scored: coverage of every human trial "
+                             "(default) or the spread objective J")
     parser.add_argument("--tolerance", type=float, default=0.03,
                         help="relative tolerance on the median Amplitude (default 0.03)")
     parser.add_argument("--work", type=Path, default=None, metavar="DIR",
@@ -724,7 +784,11 @@ def calibrate_command(args: argparse.Namespace) -> int:
                                    4 * base.heterogeneity.field_cell, 0.1),
         stick_slip_amplitude=_floats(args.stick_slip, "--stick-slip", 0.0, 0.95),
         stick_slip_length=_floats(args.stick_slip_length, "--stick-slip-length", 1e-5, 0.1),
-        tolerance=args.tolerance)
+        between_trial_cv=(_floats(args.between_cv, "--between-cv", 0.0, 3.0)
+                          if args.between_cv.strip() else ()),
+        relaxation_time=(_floats(args.relaxation_time, "--relaxation-time", 0.0, 10.0)
+                         if args.relaxation_time.strip() else ()),
+        objective=args.objective, tolerance=args.tolerance)
     work = args.work if args.work is not None else args.output.with_name(
         args.output.name + ".calibration")
     from cutctl.files import require_writable_dir

@@ -256,3 +256,29 @@ def test_unwritable_output_places_are_refused_before_any_sweep(tmp_path, capsys)
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "cannot write there" in err[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_coverage_objective_is_zero_on_the_humans_and_grows_with_an_offset() -> None:
+    from cutctl.forces.reference import human_reference
+    from cutctl.optimise.calibrate import candidate_grid, coverage_objective
+
+    ref = human_reference()
+    humans = {k: np.asarray(v, dtype=float) for k, v in ref.features.items()}
+    j, terms = coverage_objective(humans)
+    assert j == pytest.approx(0.0, abs=1e-12) and terms["max"] == pytest.approx(0.0, abs=1e-12)
+    # Every robot trial one human std above a human along Energy: every d_h is 1 at most,
+    # and exactly 1 for a human whose nearest trial is its own shifted copy.
+    shifted = dict(humans, Energy=humans["Energy"] + ref.std["Energy"])
+    j_shift, terms_shift = coverage_objective(shifted)
+    assert 0.0 < j_shift <= 1.0 + 1e-12 and terms_shift["max"] <= 1.0 + 1e-12
+    # The candidate grid spans the issue-20 mechanisms when asked to.
+    from cutctl.optimise.calibrate import CalibrationSettings
+
+    base = load_tissue_config().heterogeneity
+    grid = candidate_grid(CalibrationSettings(rhos=(1.0, 5.0, 10.0), cv=(0.25,),
+                                              stick_slip_amplitude=(0.2,),
+                                              between_trial_cv=(0.36, 0.44),
+                                              relaxation_time=(0.2, 0.5)), base)
+    assert len(grid) == 4
+    assert {(c.heterogeneity.between_trial_cv, c.heterogeneity.relaxation_time)
+            for c in grid} == {(0.36, 0.2), (0.36, 0.5), (0.44, 0.2), (0.44, 0.5)}
