@@ -70,15 +70,22 @@ def test_blade_at_rest_in_the_tissue_executes_within_limits(
 
 def test_example_forces_stay_in_the_calibrated_range(example_run: ExecutionResult) -> None:
     # DESIGN: a sharp No. 10 blade ~3 mm deep at 5-20 mm/s: mean cutting force of a few
-    # newtons, peaks under ~10 N.
+    # newtons, peaks under ~10 N, on the mean sheet. The lab phantom's sheet of this run
+    # (seed 0) is b times as tough as the mean sheet (lognormal sheet-and-blade factor,
+    # issue 20: seed 0 is the median sheet, b = 0.93), so its forces are compared after
+    # dividing by b.
+    from cutctl.sim.tissue.config import load_tissue_config
+    from cutctl.sim.tissue.heterogeneity import trial_factor
+
+    sheet = trial_factor(load_tissue_config().heterogeneity.between_trial_cv, 0)
     result = example_run
     assert result.ok, result.report["error"]
     force = result.report["force"]
-    assert 1.0 < force["cutting_direction"]["mean_N"] < 5.0
-    assert force["cutting_direction"]["peak_N"] < 10.0
-    assert force["peak_N"] < 10.0
+    assert 1.0 < force["cutting_direction"]["mean_N"] / sheet < 5.0
+    assert force["cutting_direction"]["peak_N"] / sheet < 10.0
+    assert force["peak_N"] / sheet < 10.0
     log = result.log
     cutting = log["in_tissue"] & (log["phase"] == 3)
-    assert 1.0 < float(np.mean(-log["force"][cutting, 0])) < 5.0  # [N] along blade x
+    assert 1.0 < float(np.mean(-log["force"][cutting, 0])) / sheet < 5.0  # [N] along blade x
     assert second_difference(log["force"]).max() < LAB_SMOOTHNESS_N  # [N]
     assert result.report["limits"]["max_ratio"]["torque_rate"] < 1.0

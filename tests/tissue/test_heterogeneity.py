@@ -113,12 +113,16 @@ def gaussian_correlation(lag: np.ndarray, length: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("changes", [
-    {},  # the shipped values
+    # The shipped field (CV 0.25 over 40 mm) has only ~6 correlation areas per sheet: 12
+    # sheets cannot estimate its statistics to 10 %; its CV with the shipped cell size:
+    {"toughness_cv": 0.25, "correlation_length": 0.005},
     {"toughness_cv": 0.5, "correlation_length": 0.003},
     {"toughness_cv": 0.1, "correlation_length": 0.008, "field_cell": 0.001},
 ])
 def test_field_statistics_are_the_configured_ones(config: TissueConfig,
                                                   changes: dict[str, float]) -> None:
+    # The field of one sheet: no sheet-to-sheet factor (tests/tissue/test_phantom_mechanisms).
+    changes = {**changes, "between_trial_cv": 0.0}
     het = dataclasses.replace(config.heterogeneity, **changes)
     fields = [make_field(config, seed, **changes) for seed in range(12)]
     values = np.stack([f.values for f in fields])

@@ -1,4 +1,5 @@
-"""The lab phantom's issue-20 mechanisms: the per-trial sheet-and-blade factor (lognormal)
+"""The lab phantom's issue-20 mechanisms: the per-trial sheet-and-blade factor (lognormal
+over the seeds)
 and the stored-energy relaxation time, against their analytic statistics and solutions."""
 
 from __future__ import annotations
@@ -24,9 +25,11 @@ def flat_lab(config: TissueConfig, seed: int = 0, **changes: float) -> CuttingMo
 
 @pytest.mark.parametrize("cv", [0.2, 0.4])
 def test_trial_factor_is_lognormal_with_mean_one_and_the_configured_cv(cv: float) -> None:
+    # The factors of 6000 consecutive seeds (a low-discrepancy sequence: closer to the
+    # distribution than 6000 independent draws, whose standard errors would be ~cv/77
+    # and ~cv/110).
     factors = np.array([trial_factor(cv, seed) for seed in range(6000)])
     assert (factors > 0).all()
-    # Sample mean and CV of 6000 draws: standard errors ~cv/77 and ~cv/110.
     assert factors.mean() == pytest.approx(1.0, abs=4 * cv / 77)
     assert factors.std() / factors.mean() == pytest.approx(cv, rel=0.06)
     logs = np.log(factors)
@@ -37,6 +40,11 @@ def test_trial_factor_is_lognormal_with_mean_one_and_the_configured_cv(cv: float
     assert abs(skew) < 0.15  # the log is normal (a symmetric distribution)
     assert trial_factor(cv, 11) == trial_factor(cv, 11)
     assert trial_factor(0.0, 11) == 1.0
+    # Seed 0 cuts the median sheet; any 10 consecutive seeds span its deciles evenly.
+    assert trial_factor(cv, 0) == pytest.approx(math.exp(-0.5 * sigma**2), rel=1e-12)
+    for first in (0, 37, 1000):
+        u = np.sort([(0.5 + k * (math.sqrt(5) - 1) / 2) % 1.0 for k in range(first, first + 10)])
+        assert np.diff(np.concatenate([[0.0], u, [1.0]])).max() < 0.2
 
 
 def test_sheet_factor_scales_the_whole_field(config: TissueConfig) -> None:

@@ -54,8 +54,28 @@ stays passive (:mod:`cutctl.sim.tissue.cutting`, "Passivity": the proof holds
 for any fracture coefficient c_R >= 0 below the cap c_max, which does not
 depend on the field).
 
-Both mechanisms depend only on where the blade is and how far it has cut (the
-material's state), never on rho. ``[heterogeneity]`` of ``robots/tissue.toml``
+Between trials: a new sheet and a new blade (issue 20). The predecessor study cut
+every trial with a new No. 10 blade, and no two sheets (or skins) are alike, so the
+whole sheet's toughness is multiplied by one factor b per trial,
+
+    b = exp(σ_b·z − σ_b²/2),   σ_b² = ln(1 + CV_b²),   z ~ N(0, 1),
+
+z = Φ⁻¹(u_seed), u_k = frac(1/2 + k·(√5 − 1)/2) (:func:`trial_factor`: stratified over
+the seeds, so that a sweep's few seeds sample the sheets evenly; seed 0 is the median
+sheet): lognormal over the seeds, E[b] = 1, CV(b) = CV_b (``between_trial_cv``;
+skin's between-specimen CV of strength, modulus and strain energy is 0.39–0.44, Ní
+Annaidh et al. 2012). The field
+above is then the field of that sheet, of mean b·R₀; the cutting model's cap and
+Maxwell spring are those of the sheet's mean (constants of one trial's material).
+
+Stored-energy relaxation: ``relaxation_time`` (when > 0) replaces the cutting model's
+Maxwell time τ for the lab phantom, so that the load builds over skin's relaxation
+time before the resistance reaches the steady fracture-and-friction law, and every
+sawing reversal gives the stored load back through the element's spring
+(:mod:`cutctl.sim.tissue.cutting`, steps 1 and 2; passive for any τ > 0).
+
+All of these depend only on where the blade is, how far it has cut and which sheet
+it cuts (the material's state), never on rho. ``[heterogeneity]`` of ``robots/tissue.toml``
 holds the parameters; they apply only to a *heterogeneous* (lab) phantom, the
 ideal phantom is homogeneous whatever the table says.
 """
@@ -64,13 +84,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from statistics import NormalDist
 
 import numpy as np
 
 from cutctl.sim.tissue.validation import check_fields
 from cutctl.spatial import FloatArray
 
-TRIAL_STREAM = 0x5EE7  # second word of the sheet-and-blade draw's seed: its own stream
+GOLDEN_FRACTION = (math.sqrt(5.0) - 1.0) / 2.0  # step of the sheets' low-discrepancy sequence
 KERNEL_WIDTHS = 4.0  # the kernel is cut (and the noise grid padded) at 4 ℓ/√2
 FIELD_STREAM = 0x71551E  # second word of the field's seed: its own stream, not the sensor's
 JITTER_COUNT = 4096  # cycle-length draws kept per model (cycled: ~4 m of cut at ℓ_s 1 mm)
@@ -159,13 +180,21 @@ def lognormal_sigma(cv: float) -> float:
 
 
 def trial_factor(cv: float, seed: int) -> float:
-    """The trial's sheet-and-blade factor b = exp(σ·z − σ²/2), z ~ N(0, 1) from
-    ``default_rng([seed, TRIAL_STREAM])``: lognormal, E[b] = 1, CV(b) = ``cv``
-    (1 exactly for cv = 0, without drawing)."""
+    """The trial's sheet-and-blade factor b = exp(σ·z − σ²/2), z = Φ⁻¹(u_seed) with the
+    golden-ratio sequence u_k = frac(1/2 + k·(√5 − 1)/2): lognormal over the seeds,
+    E[b] = 1, CV(b) = ``cv`` (1 exactly for cv = 0).
+
+    Stratified rather than drawn: the u_k of any run of consecutive seeds spread evenly
+    over (0, 1) (a low-discrepancy sequence), so the few seeds of a sweep (2-5 a rho)
+    sample the sheets' distribution evenly instead of by chance (two independent draws
+    can both land in one tail: seeds 0 and 1 of ``default_rng`` gave 2.23 and 1.37, a
+    population 1.8 x the mean), and seed 0, every command's default, cuts the median
+    sheet, b = exp(−σ²/2)."""
     if cv <= 0.0:
         return 1.0
     sigma = lognormal_sigma(cv)
-    z = float(np.random.default_rng([int(seed), TRIAL_STREAM]).standard_normal())
+    u = (0.5 + int(seed) * GOLDEN_FRACTION) % 1.0
+    z = NormalDist().inv_cdf(min(max(u, 1e-12), 1.0 - 1e-12))
     return math.exp(sigma * z - 0.5 * sigma * sigma)
 
 
