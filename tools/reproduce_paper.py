@@ -291,7 +291,7 @@ def markdown(result: dict[str, Any], args: argparse.Namespace) -> str:
         "# The paper's experiments in the simulated lab",
         "",
         f"Realism `{args.realism}`, phantom `{args.tissue_config or 'robots/tissue.toml'}` "
-        f"(calibrated to the 18 human trials by `cutctl calibrate`), sweep rho {SWEEP_RHO} x "
+        f"(calibrated to the 18 human trials), sweep rho {SWEEP_RHO} x "
         f"seeds 0..{SWEEP_SEEDS - 1} ({result['sweep']['trials']} trials, "
         f"{result['sweep']['failed']} failed), BO: 6 iterations, seed {BO_SEED}, first "
         "sample rho = 1. Produced by `tools/reproduce_paper.py`.",
@@ -422,17 +422,15 @@ def explanations(result: dict[str, Any]) -> list[str]:
         + ("the paper's positive correlation is reproduced. " if energy_r is not None
            and energy_r > 0 and (p["Energy"]["p"] or 1) < 0.05 else
            "the paper's positive correlation (0.58) is NOT reproduced. ")
-        + "Energy = pi_U eta v_U dt / (1 - Q_UU) rewards a high force held long. In the "
-        "simulated lab a smooth cut's upper regime is the phantom's tough patches and "
-        "stick-slip peaks, short-lived (5 mm correlation length, 2.5 mm cycles: a fraction "
-        "of a second at the cutting speed), so Q_UU is low, while sawing holds the upper "
-        "regime over each stroke (our reading of the fits, not a measured decomposition); "
-        "the robot's Energy is low at every rho (sweep means "
+        + "Energy = pi_U eta v_U dt / (1 - Q_UU) rewards a high force held long. The lab "
+        "phantom's Maxwell element (relaxation time heterogeneity.relaxation_time) builds "
+        "the load before the resistance reaches the fracture law and holds it, so a "
+        "smooth cut holds its upper regime; sawing releases the stored load at every "
+        "reversal (sweep means "
         f"{min(v['mean']['Energy'] for v in per_rho.values()):.3f}-"
-        f"{max(v['mean']['Energy'] for v in per_rho.values()):.3f}, highest at rho 2-3) "
-        f"against the humans' median {result['human_median']['Energy']:.3f}. "
-        "The calibration's spread objective weighs Energy but found no candidate that "
-        "holds high force long (a 12 mm correlation length fitted worse overall).")
+        f"{max(v['mean']['Energy'] for v in per_rho.values()):.3f} over rho, against the "
+        f"humans' median {result['human_median']['Energy']:.3f}; our reading of the fits, "
+        "not a measured decomposition).")
     for expert in EXPERTS:
         e = result["experts"][expert]
         subjects = e["nearest_subject_of_rho_mean"]
