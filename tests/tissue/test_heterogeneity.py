@@ -69,6 +69,7 @@ def test_lab_without_spread_or_stick_slip_is_the_ideal_model(config: TissueConfi
     motion = excision(sawing=Sawing(frequency=3.0))
     ideal = drive(build_tissue_model("cutting", config), motion)
     flat = drive(lab_model(config, 3, toughness_cv=0.0, stick_slip_amplitude=0.0,
+                           between_trial_cv=0.0, relaxation_time=0.0,
                            mean_toughness=config.cutting.fracture_toughness), motion)
     assert np.array_equal(ideal.force, flat.force)
     assert np.array_equal(ideal.torque, flat.torque)
@@ -91,12 +92,16 @@ def gaussian_correlation(lag: np.ndarray, length: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("changes", [
-    {},  # the shipped values
+    # The shipped field (CV 0.25 over 40 mm) has only ~6 correlation areas per sheet: 12
+    # sheets cannot estimate its statistics to 10 %; its CV with the shipped cell size:
+    {"toughness_cv": 0.25, "correlation_length": 0.005},
     {"toughness_cv": 0.5, "correlation_length": 0.003},
     {"toughness_cv": 0.1, "correlation_length": 0.008, "field_cell": 0.001},
 ])
 def test_field_statistics_are_the_configured_ones(config: TissueConfig,
                                                   changes: dict[str, float]) -> None:
+    # The field of one sheet: no sheet-to-sheet factor (tests/tissue/test_phantom_mechanisms).
+    changes = {**changes, "between_trial_cv": 0.0}
     het = dataclasses.replace(config.heterogeneity, **changes)
     fields = [make_field(config, seed, **changes) for seed in range(12)]
     values = np.stack([f.values for f in fields])

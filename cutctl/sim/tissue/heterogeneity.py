@@ -54,8 +54,28 @@ stays passive (:mod:`cutctl.sim.tissue.cutting`, "Passivity": the proof holds
 for any fracture coefficient c_R >= 0 below the cap c_max, which does not
 depend on the field).
 
-Both mechanisms depend only on where the blade is and how far it has cut (the
-material's state), never on rho. ``[heterogeneity]`` of ``robots/tissue.toml``
+Between trials: a new sheet and a new blade (issue 20). The predecessor study cut
+every trial with a new No. 10 blade, and no two sheets (or skins) are alike, so the
+whole sheet's toughness is multiplied by one factor b per trial,
+
+    b = exp(σ_b·z − σ_b²/2),   σ_b² = ln(1 + CV_b²),   z ~ N(0, 1),
+
+z = Φ⁻¹(u_seed), u_k = frac(1/2 + k·(√5 − 1)/2) (:func:`trial_factor`: stratified over
+the seeds, so that a sweep's few seeds sample the sheets evenly; seed 0 is the median
+sheet): lognormal over the seeds, E[b] = 1, CV(b) = CV_b (``between_trial_cv``;
+skin's between-specimen CV of strength, modulus and strain energy is 0.39–0.44, Ní
+Annaidh et al. 2012). The field
+above is then the field of that sheet, of mean b·R₀; the cutting model's cap and
+Maxwell spring are those of the sheet's mean (constants of one trial's material).
+
+Stored-energy relaxation: ``relaxation_time`` (when > 0) replaces the cutting model's
+Maxwell time τ for the lab phantom, so that the load builds over skin's relaxation
+time before the resistance reaches the steady fracture-and-friction law, and every
+sawing reversal gives the stored load back through the element's spring
+(:mod:`cutctl.sim.tissue.cutting`, steps 1 and 2; passive for any τ > 0).
+
+All of these depend only on where the blade is, how far it has cut and which sheet
+it cuts (the material's state), never on rho. ``[heterogeneity]`` of ``robots/tissue.toml``
 holds the parameters; they apply only to a *heterogeneous* (lab) phantom, the
 ideal phantom is homogeneous whatever the table says.
 """
@@ -64,12 +84,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from statistics import NormalDist
 
 import numpy as np
 
 from cutctl.sim.tissue.validation import check_fields
 from cutctl.spatial import FloatArray
 
+GOLDEN_FRACTION = (math.sqrt(5.0) - 1.0) / 2.0  # step of the sheets' low-discrepancy sequence
 KERNEL_WIDTHS = 4.0  # the kernel is cut (and the noise grid padded) at 4 ℓ/√2
 FIELD_STREAM = 0x71551E  # second word of the field's seed: its own stream, not the sensor's
 JITTER_COUNT = 4096  # cycle-length draws kept per model (cycled: ~4 m of cut at ℓ_s 1 mm)
@@ -87,6 +109,11 @@ class HeterogeneityParameters:
         field_cell: Side of the field's grid cells [m].
         stick_slip_amplitude: a, the load factor swings over [1 − a, 1 + a] [-].
         stick_slip_length: ℓ_s, mean crack advance per stick–slip cycle [m].
+        between_trial_cv: CV_b, coefficient of variation of the sheet-and-blade factor
+            drawn once per trial (lognormal, mean 1) [-]; 0: every trial the same sheet.
+        relaxation_time: τ of the lab phantom's Maxwell element [s] (in place of
+            ``cutting.relaxation_time``, which the ideal phantom keeps); 0: the same as
+            the ideal's.
     """
 
     mean_toughness: float = field(metadata={"min": 0.0})  # [J/m^2]
@@ -95,6 +122,8 @@ class HeterogeneityParameters:
     field_cell: float = field(metadata={"min": 1e-4, "max": 0.01})  # [m]
     stick_slip_amplitude: float = field(metadata={"min": 0.0, "max": 0.95})  # [-]
     stick_slip_length: float = field(metadata={"min": 1e-5, "max": 0.1})  # [m]
+    between_trial_cv: float = field(default=0.0, metadata={"min": 0.0, "max": 3.0})  # [-]
+    relaxation_time: float = field(default=0.0, metadata={"min": 0.0, "max": 10.0})  # [s]
 
     def __post_init__(self) -> None:
         check_fields(self, "heterogeneity.")
@@ -145,6 +174,30 @@ def correlate_symmetric(values: FloatArray, kernel: FloatArray, axis: int) -> Fl
     return np.moveaxis(out, -1, axis)
 
 
+def lognormal_sigma(cv: float) -> float:
+    """σ of ln X for a lognormal X of coefficient of variation ``cv``: √(ln(1 + CV²))."""
+    return math.sqrt(math.log1p(cv * cv))
+
+
+def trial_factor(cv: float, seed: int) -> float:
+    """The trial's sheet-and-blade factor b = exp(σ·z − σ²/2), z = Φ⁻¹(u_seed) with the
+    golden-ratio sequence u_k = frac(1/2 + k·(√5 − 1)/2): lognormal over the seeds,
+    E[b] = 1, CV(b) = ``cv`` (1 exactly for cv = 0).
+
+    Stratified rather than drawn: the u_k of any run of consecutive seeds spread evenly
+    over (0, 1) (a low-discrepancy sequence), so the few seeds of a sweep (2-5 a rho)
+    sample the sheets' distribution evenly instead of by chance (two independent draws
+    can both land in one tail: seeds 0 and 1 of ``default_rng`` gave 2.23 and 1.37, a
+    population 1.8 x the mean), and seed 0, every command's default, cuts the median
+    sheet, b = exp(−σ²/2)."""
+    if cv <= 0.0:
+        return 1.0
+    sigma = lognormal_sigma(cv)
+    u = (0.5 + int(seed) * GOLDEN_FRACTION) % 1.0
+    z = NormalDist().inv_cdf(min(max(u, 1e-12), 1.0 - 1e-12))
+    return math.exp(sigma * z - 0.5 * sigma * sigma)
+
+
 class ToughnessField:
     """Seeded lognormal toughness over the phantom's top face, read bilinearly.
 
@@ -167,8 +220,10 @@ class ToughnessField:
         self.ny = max(2, math.ceil(width / cell - 1e-9))
         rng = np.random.default_rng([self.seed, FIELD_STREAM])
         self.gaussian = gaussian_field((self.nx, self.ny), params.correlation_length / cell, rng)
+        self.trial_factor = trial_factor(params.between_trial_cv, self.seed)  # [-]
+        self.sheet_mean = mean * self.trial_factor  # [N/m] this trial's sheet and blade
         log_sigma = math.sqrt(math.log1p(params.toughness_cv**2))
-        values = mean * np.exp(log_sigma * self.gaussian - 0.5 * log_sigma**2)
+        values = self.sheet_mean * np.exp(log_sigma * self.gaussian - 0.5 * log_sigma**2)
         self.values: FloatArray = values  # (nx, ny) [N/m], cell (i, j) centred as the kerf map's
         self.max = float(values.max())  # [N/m]
         # Cycle lengths of the stick-slip, as fractions of l_s: 0.5 + U[0, 1).
