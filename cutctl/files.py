@@ -125,13 +125,6 @@ def require_writable_dir(directory: str | os.PathLike[str], flag: str) -> None:
         raise InputError(f"{flag}: cannot write there ({exc.strerror})") from exc
 
 
-def save_figure_atomic(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> None:
-    """Save a matplotlib figure atomically (the format follows ``path``'s suffix)."""
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=fmt, **kwargs)
-
-
 def load_json(path: str | os.PathLike[str], what: str = "file") -> Any:
     """Read a JSON file, raising :class:`InputError` with the path on failure."""
     p = Path(path)

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from cutctl.errors import InputError
-from cutctl.files import save_figure_atomic
 from cutctl.motion import CUT, PHASE_NAMES, TaskLimits, TimedTrajectory, time_excision
 from cutctl.motion.synthetic import excision_like_trajectory
+from cutctl.plotting import pyplot, save_figure
 from cutctl.spatial import euler_to_quaternion
 from cutctl.trajectory import load_trajectory
 
@@ -28,11 +28,7 @@ START_QUATERNION = euler_to_quaternion(0.0, np.radians(-20.0), np.radians(30.0))
 
 def plot_timing(timed: TimedTrajectory, limits: TaskLimits, path: Path) -> None:
     """Three panels against time, phases shaded; saved atomically to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     t = timed.t
     speed = np.linalg.norm(timed.linear_velocity, axis=1)
@@ -62,7 +58,7 @@ def plot_timing(timed: TimedTrajectory, limits: TaskLimits, path: Path) -> None:
     sc = timed.scaling
     fig.suptitle(f"cut {sc.nominal_cut_duration_s:.2f} s -> {sc.timed_cut_duration_s:.2f} s "
                  f"(ratio {sc.ratio:.3f}, min speed ratio {sc.min_speed_ratio:.3f})")
-    save_figure_atomic(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

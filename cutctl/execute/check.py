@@ -147,6 +147,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--plots", action="store_true",
                         help="also write the IK log and plots when the check passes")
     parser.add_argument("--no-plots", action="store_true", help="never draw plots")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no summary")
     parser.set_defaults(func=run_check)
 
@@ -179,7 +182,8 @@ def run_check(args: argparse.Namespace) -> int:
             log_free = ExecutionResult(result.ok, result.report, {}, result.timed)
             write_outputs(log_free, args.out, plots=False)
         else:
-            write_outputs(result, args.out, plots=not args.no_plots)
+            write_outputs(result, args.out, plots=not args.no_plots,
+                          figure_format=args.figures)
         timing = result.report.setdefault("timing", {})
         timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - outputs_start
         timing["command_wall_s"] = time.perf_counter() - start

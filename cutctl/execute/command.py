@@ -40,7 +40,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="tissue configuration in place of robots/tissue.toml (e.g. "
                              "written by cutctl calibrate)")
     parser.add_argument("--no-plots", action="store_true",
-                        help="skip the PNG plots and the keyframe strip")
+                        help="skip the figures and the keyframe strip")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(parser)
     parser.add_argument("--video", action="store_true",
                         help="also render DIR/excision.mp4 once the run ends (cutctl render)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -130,7 +133,7 @@ def run_execute(args: argparse.Namespace) -> int:
         raise
     plots_start = time.perf_counter()
     write_outputs(result, args.out, plots=not args.no_plots, keyframes=keyframes,
-                  figures=figures)
+                  figures=figures, figure_format=args.figures)
     total = time.perf_counter() - start
     timing = result.report.setdefault("timing", {})
     timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - plots_start

@@ -1,17 +1,18 @@
-"""The five execution figures drawn by a forked child, warm by the time the log exists.
+"""The five execution figures drawn by two forked children, warm by the time the log exists.
 
-``cutctl execute`` forks the child (:class:`FigureWorker`, on the life cycle of
+``cutctl execute`` forks the children (:class:`FigureWorker`, each on the life cycle of
 :class:`cutctl.execute.worker.Worker`) beside the keyframe strip's
-(:mod:`cutctl.execute.keyframe_worker`), right after it has read the scene file. The
-child loads Pillow, the fonts and the plotter's code paths
-(:func:`cutctl.report.plots.warm_up`, ~0.05 s of CPU) while the parent plans, runs the IK and
-simulates. When the log exists the parent sends it the figures' samples (every
-``stride``-th of each array the figures read: ~1/20 of the log) and the refusal to
-mark; the child draws the figures (:func:`cutctl.report.plots.plot_execution`, each PNG
-encoded on a thread) while the other child renders the strip, and the parent only
-waits: the figures and the strip share both cores, and neither is drawn cold. Drawn in
-the parent instead, the first figure paid ~0.15 s of cold start (Pillow's modules, the
-fonts) after the log existed, beside the strip.
+(:mod:`cutctl.execute.keyframe_worker`), right after it has read the scene file. Each
+child imports matplotlib and loads the fonts, the text layout and the figures' axes
+(:func:`cutctl.report.plots.warm_up`) while the parent plans, runs the IK and
+simulates. When the log exists the parent sends both the figures' samples (every
+``PLOT_STRIDE``-th of each array the figures read: ~1/20 of the log), the refusal to
+mark and the format; each child draws its share of the figures (:data:`SHARES`;
+:func:`cutctl.report.plots.plot_execution`, each PNG encoded on a thread) while the
+other renders the strip, and the parent only waits. matplotlib needs ~1 s of CPU for
+the five figures: split in two they end in about half of that on two cores
+(tools/bench_figures.py). Drawn in the parent instead, the figures would pay
+matplotlib's import and first figure after the log existed.
 
 The figures are those :func:`~cutctl.report.plots.plot_execution` draws in-process from
 the same samples (it is called with the decimated log and ``stride=1``): the same
@@ -21,68 +22,72 @@ only.
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 
+# The figures each child draws: about half the axes and artists each (6 + 2 axes;
+# 2 + 2 + 3 axes, the joints' 28 curves), so that on two cores both end together.
+SHARES = (("blade_pose", "force"), ("tracking_error", "joints", "margins"))
+
 
 def _prepare() -> bool:
-    """In the child, at once: Pillow, the fonts and the plotter warmed up."""
+    """In the child, at once: matplotlib imported, the fonts and the plotter warmed up."""
     from cutctl.report.plots import warm_up
 
     warm_up()
     return True
 
 
-def _draw(state: bool, payload: tuple[dict[str, Any], str, dict[str, Any] | None,
+def _draw(state: bool, payload: tuple[dict[str, Any], str, dict[str, Any] | None, str,
                                       tuple[str, ...]]) -> list[str]:
-    """In the child, on request: the figures of the decimated log, written."""
+    """In the child, on request: its share of the figures of the decimated log, written."""
     from cutctl.report.plots import plot_execution
 
-    plot_log, out_dir, refusal, figures = payload
-    paths = plot_execution(plot_log, Path(out_dir), stride=1, refusal=refusal,
-                           figures=figures)
+    plot_log, out_dir, refusal, fmt, names = payload
+    paths = plot_execution(plot_log, Path(out_dir), stride=1, refusal=refusal, fmt=fmt,
+                           names=names)
     return [str(path) for path in paths]
 
 
 class FigureWorker:
-    """A forked child drawing the execution figures of one run.
+    """Two forked children drawing the execution figures of one run, a share each
+    (:data:`SHARES`)."""
 
-    Args:
-        figures: The files (of :data:`cutctl.report.plots.PLOT_FILES`) it draws; None:
-            all of them.
-    """
-
-    def __init__(self, figures: Collection[str] | None = None) -> None:
-        self.figures = None if figures is None else tuple(figures)
-        self._worker = Worker("figure worker", _prepare, _draw, None,
-                              niceness=PREPARATION_NICENESS)
+    def __init__(self) -> None:
+        self._workers = [Worker(name, _prepare, _draw, None, niceness=PREPARATION_NICENESS)
+                         for name in ("figure worker", "second figure worker")]
 
     @property
-    def process(self) -> Any:
-        """The child's process (:attr:`Worker.process`)."""
-        return self._worker.process
+    def processes(self) -> tuple[Any, ...]:
+        """The children's processes (:attr:`Worker.process`)."""
+        return tuple(worker.process for worker in self._workers)
 
     def submit(self, log: Mapping[str, Any], out_dir: Path,
-               refusal: Mapping[str, Any] | None, stride: int) -> None:
-        """Ask for the figures of ``log`` in ``out_dir``: every ``stride``-th sample of
-        the arrays they read is sent (returns at once)."""
-        from cutctl.report.plots import PLOT_FILES, PLOT_LOG_KEYS
+               refusal: Mapping[str, Any] | None, fmt: str = "png") -> None:
+        """Ask for the figures of ``log`` in ``out_dir`` in format ``fmt``: every
+        :data:`~cutctl.report.plots.PLOT_STRIDE`-th sample of the arrays they read is
+        sent to each child (returns at once)."""
+        from cutctl.report.plots import PLOT_LOG_KEYS, PLOT_STRIDE
 
-        figures = self.figures if self.figures is not None else PLOT_FILES
-        plot_log = {k: log[k][::stride] for k in PLOT_LOG_KEYS if k in log}
-        self._worker.submit((plot_log, str(out_dir),
-                             None if refusal is None else dict(refusal), tuple(figures)))
+        plot_log = {k: log[k][::PLOT_STRIDE] for k in PLOT_LOG_KEYS if k in log}
+        marks = None if refusal is None else dict(refusal)
+        for worker, share in zip(self._workers, SHARES, strict=True):
+            worker.submit((plot_log, str(out_dir), marks, fmt, share))
 
     def collect(self, timeout_s: float | None = None) -> list[Path]:
-        """The paths written, in :data:`~cutctl.report.plots.PLOT_FILES` order, or the
-        child's exception raised again here (a child that dies: ``RuntimeError``; no
-        answer within ``timeout_s`` [s] (None: ``ANSWER_TIMEOUT_S``): ``TimeoutError``, the
-        child stopped)."""
-        return [Path(p) for p in self._worker.collect(timeout_s).result]
+        """The paths written, in :data:`~cutctl.report.plots.PLOT_NAMES` order, or a
+        child's exception raised again here (a child that dies: ``WorkerDied``; no
+        answer within ``timeout_s`` [s] (None: ``ANSWER_TIMEOUT_S``): ``TimeoutError``,
+        the child stopped)."""
+        from cutctl.report.plots import PLOT_NAMES
+
+        paths = [Path(p) for worker in self._workers for p in worker.collect(timeout_s).result]
+        return sorted(paths, key=lambda path: PLOT_NAMES.index(path.stem))
 
     def close(self) -> None:
-        """Stop the child unless it has answered (:meth:`Worker.close`)."""
-        self._worker.close()
+        """Stop the children unless they have answered (:meth:`Worker.close`)."""
+        for worker in self._workers:
+            worker.close()

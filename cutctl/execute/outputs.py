@@ -1,4 +1,8 @@
-"""Write an execution's outputs: ``log.npz``, ``report.json`` and plots, atomically."""
+"""Write an execution's outputs: ``log.npz``, ``report.json`` and plots, atomically.
+
+The figures are PNG, PDF or SVG (``figure_format``, :data:`cutctl.plotting.FIGURE_FORMATS`);
+a figure of an earlier run in any format that this run does not rewrite is removed.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,8 @@ from typing import TYPE_CHECKING
 
 from cutctl.errors import RenderError, WorkerDied
 from cutctl.files import remove_temporaries, save_json_atomic, save_npz_atomic
-from cutctl.report.plots import PLOT_FILES
+from cutctl.plotting import FIGURE_FORMATS
+from cutctl.report.plots import plot_files
 
 if TYPE_CHECKING:
     from cutctl.execute.figure_worker import FigureWorker
@@ -23,6 +28,8 @@ IK_LOG_KEYS = ("t", "q_ref", "qd_ref", "pose_cmd", "pose_ik", "phase")
 # Reach margins along q_ref (cutctl.robot.reach), (M,) each: sigma_min [m/rad],
 # reach_margin [m], joint_limit_margin [rad].
 MARGIN_LOG_KEYS = ("sigma_min", "reach_margin", "joint_limit_margin")
+# The execution figures' files in every format (for temporaries and stale files).
+ALL_PLOT_FILES = tuple(name for fmt in FIGURE_FORMATS for name in plot_files(fmt))
 
 
 def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
@@ -71,14 +78,16 @@ def _keyframes(result: ExecutionResult, out_dir: Path,
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                   keyframes: KeyframeWorker | None = None,
-                  figures: FigureWorker | None = None) -> list[Path]:
+                  figures: FigureWorker | None = None,
+                  figure_format: str = "png") -> list[Path]:
     """Write the log, the plots and the report into ``out_dir``.
 
     With ``keyframes`` (:class:`cutctl.execute.keyframe_worker.KeyframeWorker`, forked
     by the caller with the run's scene before the execution) the strip is rendered by
     that process, its renderer ready; with ``figures``
     (:class:`cutctl.execute.figure_worker.FigureWorker`) the five figures are drawn by
-    that one, warm; this waits for both before writing the report. What a worker
+    that one, warm; this waits for both before writing the report. ``figure_format``:
+    png, pdf or svg (:data:`cutctl.plotting.FIGURE_FORMATS`; the strip stays a PNG). What a worker
     writes is what is drawn here without it. A worker given nothing to do (no plots, or
     no log) is stopped.
 
@@ -95,9 +104,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
         if "q_ref" in result.log:
             refusal = refusal_marks(result.report)
             if plots and figures is not None:
-                from cutctl.report.plots import PLOT_STRIDE
-
-                figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
+                figures.submit(result.log, out_dir, refusal, figure_format)
             keys = (*LOG_KEYS, *MARGIN_LOG_KEYS)
             save_npz_atomic(out_dir / "log.npz", {k: result.log[k] for k in keys
                                                   if k in result.log})
@@ -118,7 +125,8 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                 if drawn is None:
                     from cutctl.report.plots import plot_execution
 
-                    drawn = plot_execution(result.log, out_dir, refusal=refusal)
+                    drawn = plot_execution(result.log, out_dir, refusal=refusal,
+                                           fmt=figure_format)
                 written.extend(drawn)
                 written.extend(_keyframes(result, out_dir, keyframes))
     finally:
@@ -126,9 +134,9 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
             if worker is not None:
                 worker.close()
         if figures is not None or keyframes is not None:  # a worker killed mid-write
-            remove_temporaries(out_dir, (*PLOT_FILES, KEYFRAMES_FILE))
+            remove_temporaries(out_dir, (*ALL_PLOT_FILES, KEYFRAMES_FILE))
     for stale in (out_dir / "log.npz", out_dir / KEYFRAMES_FILE,
-                  *(out_dir / name for name in PLOT_FILES)):
+                  *(out_dir / name for name in ALL_PLOT_FILES)):
         if stale not in written:
             stale.unlink(missing_ok=True)
     save_json_atomic(out_dir / "report.json", result.report)

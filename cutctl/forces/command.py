@@ -37,6 +37,9 @@ def register(subparsers: Any) -> None:
                         help="output file (default: features.json next to the log, "
                              "human_features.json with --human)")
     parser.add_argument("--plot", type=Path, metavar="DIR", help="write the figures into DIR")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(parser)
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the HMM restarts, an integer >= 0 (log only; default 0)")
     parser.add_argument("--config", type=Path, metavar="TOML",
@@ -78,13 +81,15 @@ def _robot(args: argparse.Namespace, settings: ForceModelSettings) -> int:
     print(f"wrote {output}")
     if args.plot is not None:
         from cutctl.forces.plots import plot_features_among_humans, plot_regimes
+        from cutctl.plotting import figure_name
 
         try:
             written = [
                 plot_regimes(result.profiles, result.hmm, settings,
-                             args.plot / "force_regimes.png",
+                             args.plot / figure_name("force_regimes", args.figures),
                              title=f"{log_path}: force profiles and HMM regimes"),
-                plot_features_among_humans(reference, args.plot / "features_among_humans.png",
+                plot_features_among_humans(
+                    reference, args.plot / figure_name("features_among_humans", args.figures),
                                            robot=result, robot_label="robot"),
             ]
         except OSError as exc:
@@ -105,12 +110,14 @@ def _human(args: argparse.Namespace, settings: ForceModelSettings) -> int:
     print(f"wrote {output}")
     if args.plot is not None:
         from cutctl.forces.plots import plot_features_among_humans, plot_human_regimes
+        from cutctl.plotting import figure_name
 
         try:
             written = [
                 plot_human_regimes(reference, load_human_data().profiles, settings,
-                                   args.plot / "human_regimes.png"),
-                plot_features_among_humans(reference, args.plot / "human_features.png"),
+                                   args.plot / figure_name("human_regimes", args.figures)),
+                plot_features_among_humans(
+                    reference, args.plot / figure_name("human_features", args.figures)),
             ]
         except OSError as exc:
             raise InputError(f"features: cannot write figures into {args.plot}: {exc}") from exc

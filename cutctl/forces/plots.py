@@ -26,26 +26,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cutctl.files import save_figure_atomic
 from cutctl.forces.features import FeatureResult
 from cutctl.forces.hmm import HmmParams, decode
 from cutctl.forces.maxwell import step_response, virtual_velocity
 from cutctl.forces.reference import HumanReference
 from cutctl.forces.settings import ForceModelSettings
+from cutctl.plotting import pyplot, save_figure
 
 FloatArray = NDArray[np.float64]
 
 REGIME_COLOURS = ("tab:blue", "tab:red")  # L, U
 REGIME_NAMES = ("L", "U")
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _runs(states: NDArray[np.int64]) -> list[tuple[int, int, int]]:
@@ -107,7 +98,7 @@ def plot_regimes(profiles: Sequence[FloatArray], params: HmmParams,
     Returns:
         The path written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     shown = [np.asarray(p) for p in profiles[:max_cuts] if len(p) >= 2]
     n = max(len(shown), 1)
     fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 5.6), squeeze=False, sharey="row",
@@ -119,7 +110,7 @@ def plot_regimes(profiles: Sequence[FloatArray], params: HmmParams,
         axes[1, 0].legend(fontsize=7, loc="best")
         fig.suptitle(title or "force profile and HMM regimes (shaded: Viterbi L / U)")
         fig.tight_layout()
-        save_figure_atomic(fig, path, dpi=110)
+        save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
     return Path(path)
@@ -138,7 +129,7 @@ def plot_human_regimes(reference: HumanReference, profiles: Sequence[Sequence[Fl
     Returns:
         The path written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     n = len(reference.fits)
     cols = 6
     rows = -(-n // cols)
@@ -158,7 +149,7 @@ def plot_human_regimes(reference: HumanReference, profiles: Sequence[Sequence[Fl
             ax.set_xlabel("")
         fig.suptitle("human trials: first cut, trial HMM regimes (blue L, red U) and envelopes")
         fig.tight_layout()
-        save_figure_atomic(fig, path, dpi=100)
+        save_figure(fig, path, dpi=100)
     finally:
         plt.close(fig)
     return Path(path)
@@ -178,7 +169,7 @@ def plot_features_among_humans(reference: HumanReference, path: str | Path,
     Returns:
         The path written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     pairs = (("Smoothness", "Consistency"), ("Energy", "Amplitude"))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     try:
@@ -202,7 +193,7 @@ def plot_features_among_humans(reference: HumanReference, path: str | Path,
         fig.suptitle("force features: human reference trials"
                      + (f" and {robot_label}" if robot is not None else ""))
         fig.tight_layout()
-        save_figure_atomic(fig, path, dpi=110)
+        save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
     return Path(path)

@@ -27,6 +27,7 @@ from cutctl.optimise.journal import JOURNAL_NAME, JournalRecord
 from cutctl.optimise.objectives import FEATURE_NAMES, VALID_FORMS, parse_objective
 from cutctl.optimise.provenance import input_digests
 from cutctl.optimise.trial import TrialSettings, objective_evaluator
+from cutctl.plotting import add_figures_argument
 
 IK_BACKENDS = ("pinocchio", "mink")  # as cutctl execute --ik
 TISSUE_KINDS = ("cutting", "viscoelastic", "none")  # as cutctl execute --tissue
@@ -62,6 +63,7 @@ def register(subparsers: Any) -> None:
     bo.add_argument("--resume", action="store_true",
                     help="continue the run journaled in --out without repeating evaluations")
     bo.add_argument("--no-plots", action="store_true", help="skip the figures")
+    add_figures_argument(bo)
     bo.set_defaults(func=bo_command)
 
     sweep = subparsers.add_parser(
@@ -82,6 +84,7 @@ def register(subparsers: Any) -> None:
     sweep.add_argument("--resume", action="store_true",
                        help="skip trials already in the journal in --out")
     sweep.add_argument("--no-plots", action="store_true", help="skip the figure")
+    add_figures_argument(sweep)
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=sweep_command)
 
@@ -179,7 +182,7 @@ def bo_command(args: argparse.Namespace) -> int:
                                extra={"trial": trial_settings.to_json(),
                                       "realism": trial_settings.realism,
                                       "journal": str(journal)},
-                               plot=not args.no_plots)
+                               plot=not args.no_plots, figure_format=args.figures)
     print(_bo_summary(result, objective.spec, args.resume, settings))
     for path in written:
         print(f"wrote {path}")
@@ -245,7 +248,7 @@ def sweep_command(args: argparse.Namespace) -> int:
 
     reference = None if args.no_plots else _plot_reference()
     table, written = write_sweep_outputs(args.out, records, reference,
-                                         plot=not args.no_plots)
+                                         plot=not args.no_plots, figure_format=args.figures)
     failed = [r for r in records if not r.ok]
     print(f"sweep: {len(records)} trials ({len(failed)} failed) over {len(rhos)} rho "
           f"values x {args.seeds} seeds")

@@ -28,6 +28,7 @@ from cutctl.optimise.sweep import (
     correlations,
     sweep_csv_text,
 )
+from cutctl.plotting import figure_name
 
 BO_RESULT_NAME = "bo_result.json"
 BO_POSTERIOR_NAME = "bo_posterior.png"
@@ -69,27 +70,30 @@ def bo_result_json(result: BOResult, settings: BOSettings,
 
 def write_bo_outputs(out_dir: str | Path, result: BOResult, settings: BOSettings,
                      objective: Objective, extra: Mapping[str, Any] | None = None,
-                     plot: bool = True) -> list[Path]:
-    """Write bo_result.json and the figures; returns the paths written."""
+                     plot: bool = True, figure_format: str = "png") -> list[Path]:
+    """Write bo_result.json and the figures (in ``figure_format``: png, pdf or svg);
+    returns the paths written."""
     from cutctl.optimise.plots import plot_expert_contour, plot_posterior
 
     out = Path(out_dir)
+    posterior_path = out / figure_name(BO_POSTERIOR_NAME, figure_format)
+    contour_path = out / figure_name(BO_CONTOUR_NAME, figure_format)
     written = [out / BO_RESULT_NAME]
     save_json_atomic(written[0], bo_result_json(result, settings, objective.describe(), extra))
     if plot and result.gp is not None:
         plot_posterior(result.records, result.gp, (settings.rho_min, settings.rho_max),
                        settings.epsilon, objective.spec, result.best, result.recommended,
-                       out / BO_POSTERIOR_NAME)
-        written.append(out / BO_POSTERIOR_NAME)
+                       posterior_path)
+        written.append(posterior_path)
         if isinstance(objective, ExpertObjective):
-            plot_expert_contour(objective, result.records, result.best, out / BO_CONTOUR_NAME)
-            written.append(out / BO_CONTOUR_NAME)
+            plot_expert_contour(objective, result.records, result.best, contour_path)
+            written.append(contour_path)
     return written
 
 
 def write_sweep_outputs(out_dir: str | Path, records: Sequence[JournalRecord],
                         reference: ReferenceLike | None = None, plot: bool = True,
-                        ) -> tuple[dict[str, dict[str, Any]], list[Path]]:
+                        figure_format: str = "png") -> tuple[dict[str, dict[str, Any]], list[Path]]:
     """Write sweep.csv, correlations.json and the figure; returns (correlations, paths)."""
     out = Path(out_dir)
     table = correlations(records)
@@ -104,6 +108,7 @@ def write_sweep_outputs(out_dir: str | Path, records: Sequence[JournalRecord],
     if plot:
         from cutctl.optimise.plots import plot_sweep
 
-        plot_sweep(records, table, reference, out / FIGURE_NAME)
-        written.append(out / FIGURE_NAME)
+        figure_path = out / figure_name(FIGURE_NAME, figure_format)
+        plot_sweep(records, table, reference, figure_path)
+        written.append(figure_path)
     return table, written

@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 
-from cutctl.files import save_figure_atomic
 from cutctl.optimise.acquisition import expected_improvement
 from cutctl.optimise.bo import PosteriorPoint
 from cutctl.optimise.gp import GaussianProcess
@@ -29,17 +28,9 @@ from cutctl.optimise.objectives import (
     ExpertObjective,
     ReferenceLike,
 )
+from cutctl.plotting import pyplot, save_figure
 
 Z95 = 1.959963984540054  # two-sided 95 % quantile of N(0, 1)
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_posterior(records: Sequence[JournalRecord], gp: GaussianProcess,
@@ -48,7 +39,7 @@ def plot_posterior(records: Sequence[JournalRecord], gp: GaussianProcess,
                    path: str | Path) -> None:
     """GP posterior over rho with the samples, the best observed one and the
     recommended rho; EI below."""
-    plt = _pyplot()
+    plt = pyplot()
     grid = np.linspace(rho_range[0], rho_range[1], 901)
     post = gp.predict(grid)
     mean_n, std_n = gp.predict_normalised(grid)
@@ -89,14 +80,14 @@ def plot_posterior(records: Sequence[JournalRecord], gp: GaussianProcess,
     margin = 0.02 * (rho_range[1] - rho_range[0])  # markers at the ends stay visible
     ax_ei.set_xlim(rho_range[0] - margin, rho_range[1] + margin)
     fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
 def plot_expert_contour(objective: ExpertObjective, records: Sequence[JournalRecord],
                         chosen: JournalRecord | None, path: str | Path) -> None:
     """Expert score (1-NN) over the z-scored (Amplitude, Consistency) plane."""
-    plt = _pyplot()
+    plt = pyplot()
     samples = [r for r in records if r.ok and all(f in r.z for f in EXPERT_FEATURES)]
     xs = [objective.points[:, 0], np.array([r.z[EXPERT_FEATURES[0]] for r in samples])]
     ys = [objective.points[:, 1], np.array([r.z[EXPERT_FEATURES[1]] for r in samples])]
@@ -131,14 +122,14 @@ def plot_expert_contour(objective: ExpertObjective, records: Sequence[JournalRec
     ax.set_title(f"Expert {objective.expert}: score over force features")
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
 def plot_sweep(rows: Sequence[JournalRecord], correlations: Mapping[str, Mapping[str, Any]],
                reference: ReferenceLike | None, path: str | Path) -> None:
     """Scatter of each raw feature against rho, with human reference lines."""
-    plt = _pyplot()
+    plt = pyplot()
     ok = [r for r in rows if r.ok]
     fig, grid = plt.subplots(2, 3, figsize=(13.0, 7.5))
     axes = list(grid.ravel())
@@ -160,7 +151,7 @@ def plot_sweep(rows: Sequence[JournalRecord], correlations: Mapping[str, Mapping
     legend_ax.legend(handles, labels, loc="center", fontsize=10)
     fig.suptitle(f"Features against rho ({len(ok)} successful trials)")
     fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -57,6 +57,9 @@ def register(subparsers: Any) -> None:
                       help="generated samples per rho in figure 3 (default 5)")
     plot.add_argument("--out", type=Path, required=True, metavar="DIR",
                       help="output directory for the figures")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(plot)
     plot.set_defaults(func=_plot)
 
 
@@ -98,7 +101,7 @@ def _plot(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     demos = args.demos if args.demos is not None else TRAJECTORIES_DIR / "demos"
     paths = plot_behaviour_figures(model, demos, args.out, demo=args.demo,
-                                   samples=args.samples)
+                                   samples=args.samples, fmt=args.figures)
     for path in paths:
         print(f"wrote {path}")
     return 0

@@ -15,12 +15,11 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from cutctl.errors import InputError
-from cutctl.files import save_figure_atomic
+from cutctl.plotting import figure_name, pyplot, save_figure
 from cutctl.skill.generate import generate_trajectory
 from cutctl.skill.learn import (
     DemoAnalysis,
@@ -36,15 +35,6 @@ from cutctl.trajectory import Trajectory, load_trajectory
 FIGURE_RHOS = (1.0, 5.5, 10.0)
 COUPLING_FIGURE = "behaviour_coupling.png"
 GENERATED_FIGURE = "behaviour_generated.png"
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _load_demos(directory: str | os.PathLike[str]) -> list[tuple[Path, Trajectory]]:
@@ -68,7 +58,7 @@ def plot_coupling(model: BehaviourModel, analysis: DemoAnalysis, path: str | os.
     per-stroke nuisance (quadratic trend and ramp-leak exponentials, as in the
     coupling fit).
     """
-    plt = _pyplot()
+    plt = pyplot()
     t = analysis.t
     strokes = stroke_sections(t, analysis.nominal[:, 2])
     tau = 1.0 / (2.0 * math.pi * model.cutoff_hz)  # ramp leak [s]
@@ -104,7 +94,7 @@ def plot_coupling(model: BehaviourModel, analysis: DemoAnalysis, path: str | os.
         f"in-tissue strokes, per-stroke trend and ramp leak removed; shaded: fitted sections",
         fontsize=10)
     fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -112,7 +102,7 @@ def plot_generated(model: BehaviourModel, demos: list[tuple[Path, Trajectory]],
                    path: str | os.PathLike[str], samples: int = 5,
                    rhos: tuple[float, ...] = FIGURE_RHOS) -> None:
     """Figure 3 analogue: z of generated behaviours over the demonstrations."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(rhos), 1, sharex=True, sharey=True, figsize=(10, 8))
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, samples))
     for ax, rho in zip(np.atleast_1d(axes), rhos, strict=True):
@@ -133,13 +123,13 @@ def plot_generated(model: BehaviourModel, demos: list[tuple[Path, Trajectory]],
         ax.legend(loc="upper center", fontsize=8, ncol=2)
     np.atleast_1d(axes)[-1].set_xlabel("t [s]")
     fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
 def plot_behaviour_figures(model: BehaviourModel, demos_dir: str | os.PathLike[str],
                            out_dir: str | os.PathLike[str], demo: str | os.PathLike[str] | None
-                           = None, samples: int = 5) -> list[Path]:
+                           = None, samples: int = 5, fmt: str = "png") -> list[Path]:
     """Write both figures into ``out_dir``; returns their paths.
 
     Args:
@@ -148,6 +138,7 @@ def plot_behaviour_figures(model: BehaviourModel, demos_dir: str | os.PathLike[s
         out_dir: Output directory (created if needed).
         demo: Demonstration for the coupling figure (default: the lowest label).
         samples: Generated samples per ρ in the second figure.
+        fmt: File format of the figures (:data:`cutctl.plotting.FIGURE_FORMATS`).
 
     Raises:
         InputError: bad demonstration files or directory.
@@ -164,8 +155,8 @@ def plot_behaviour_figures(model: BehaviourModel, demos_dir: str | os.PathLike[s
     settings = LearnSettings(cutoff_hz=model.cutoff_hz, filter_order=model.filter_order,
                              basis=model.basis)
     analysis = analyse_demonstration(chosen, str(chosen_path), settings)
-    coupling_path = out / COUPLING_FIGURE
-    generated_path = out / GENERATED_FIGURE
+    coupling_path = out / figure_name(COUPLING_FIGURE, fmt)
+    generated_path = out / figure_name(GENERATED_FIGURE, fmt)
     plot_coupling(model, analysis, coupling_path)
     plot_generated(model, demos, generated_path, samples=samples)
     return [coupling_path, generated_path]

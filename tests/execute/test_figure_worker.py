@@ -13,7 +13,7 @@ from PIL import Image
 
 import cutctl.report.plots
 from cutctl.execute.figure_worker import FigureWorker
-from cutctl.report.plots import PLOT_FILES, PLOT_STRIDE, plot_execution
+from cutctl.report.plots import PLOT_FILES, plot_execution, plot_files
 from tests.report.helpers import synthetic_log
 
 REFUSAL = {"time_s": 0.6, "onset_s": 0.45, "label": "reach limit"}
@@ -24,22 +24,28 @@ def _pixels(path: Path) -> np.ndarray:
         return np.asarray(image)
 
 
-@pytest.mark.parametrize("figures", [None, ("tracking_error.png", "joints.png")])
-def test_worker_figures_equal_the_in_process_figures(tmp_path: Path,
-                                                     figures: tuple[str, ...] | None) -> None:
+def test_worker_figures_equal_the_in_process_figures(tmp_path: Path) -> None:
     """From the decimated log it is sent, with a refusal marked."""
     log = synthetic_log()
     (tmp_path / "worker").mkdir()
-    worker = FigureWorker(figures)
-    worker.submit(log, tmp_path / "worker", REFUSAL, stride=PLOT_STRIDE)
+    worker = FigureWorker()
+    worker.submit(log, tmp_path / "worker", REFUSAL)
     paths = worker.collect()
     worker.close()
-    assert not worker.process.is_alive()
-    expected = list(figures or PLOT_FILES)
-    assert [p.name for p in paths] == expected
-    here = plot_execution(log, tmp_path / "here", refusal=REFUSAL, figures=expected)
+    assert not any(p.is_alive() for p in worker.processes)
+    assert [p.name for p in paths] == list(PLOT_FILES)
+    here = plot_execution(log, tmp_path / "here", refusal=REFUSAL)
     for theirs, ours in zip(paths, here, strict=True):
         np.testing.assert_array_equal(_pixels(theirs), _pixels(ours))
+
+
+def test_worker_writes_the_format_asked_for(tmp_path: Path) -> None:
+    worker = FigureWorker()
+    worker.submit(synthetic_log(), tmp_path, None, "svg")
+    paths = worker.collect()
+    worker.close()
+    assert [p.name for p in paths] == list(plot_files("svg"))
+    assert all(p.read_bytes().lstrip().startswith(b"<?xml") for p in paths)
 
 
 def test_an_exception_in_the_worker_is_raised_in_the_parent(
@@ -49,9 +55,9 @@ def test_an_exception_in_the_worker_is_raised_in_the_parent(
 
     monkeypatch.setattr(cutctl.report.plots, "plot_execution", broken)
     worker = FigureWorker()
-    worker.submit(synthetic_log(), tmp_path, None, stride=PLOT_STRIDE)
+    worker.submit(synthetic_log(), tmp_path, None)
     with pytest.raises(KeyError, match="pose_cmd") as caught:
         worker.collect()
     assert any("in the figure worker" in note for note in caught.value.__notes__)
     worker.close()
-    assert not worker.process.is_alive() and list(tmp_path.iterdir()) == []
+    assert not any(p.is_alive() for p in worker.processes) and list(tmp_path.iterdir()) == []

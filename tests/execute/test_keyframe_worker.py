@@ -195,7 +195,7 @@ def test_outputs_survive_dying_workers(tmp_path: Path, monkeypatch: pytest.Monke
         ["log.npz", "report.json", *PLOT_FILES])
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("exit code 3" in line for line in err)
-    assert not keyframes.process.is_alive() and not figures.process.is_alive()
+    assert not keyframes.process.is_alive() and not any(p.is_alive() for p in figures.processes)
 
 
 def test_an_unused_worker_is_stopped_and_collect_needs_a_submit() -> None:

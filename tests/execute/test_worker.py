@@ -115,4 +115,4 @@ def test_write_outputs_draws_the_figures_itself_when_their_worker_hangs(
     assert [p.name for p in written if p.name in PLOT_FILES] == list(PLOT_FILES)
     assert all((tmp_path / name).stat().st_size > 10_000 for name in PLOT_FILES)
     assert "figure worker did not answer" in capsys.readouterr().err
-    assert not worker.process.is_alive()
+    assert not any(p.is_alive() for p in worker.processes)

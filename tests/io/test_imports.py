@@ -89,10 +89,9 @@ def test_execute_without_plots_imports_none_of_the_heavy_packages(tmp_path: Path
 
 
 def test_execute_with_plots_imports_no_matplotlib(tmp_path: Path) -> None:
-    """No matplotlib anywhere (cutctl.report.raster draws the figures), and no Pillow
-    in the command's own process: the figures are drawn by the
-    forked figure worker (cutctl.execute.figure_worker), the strip by the keyframe
-    worker (cutctl.execute.keyframe_worker)."""
+    """No matplotlib and no Pillow in the command's own process: the figures are drawn
+    (matplotlib) by the forked figure worker (cutctl.execute.figure_worker), the strip
+    by the keyframe worker (cutctl.execute.keyframe_worker)."""
     _save_short_example(tmp_path)
     code, modules = loaded_modules(["execute", "short.npz", "--out", "run", "--quiet"],
                                    tmp_path)

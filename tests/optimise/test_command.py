@@ -126,7 +126,7 @@ def test_bo_reports_the_best_sample_and_the_recommended_rho(
                       for t in ax.get_legend().get_texts())
         Path(path).write_bytes(b"")
 
-    monkeypatch.setattr("cutctl.optimise.plots.save_figure_atomic", capture)
+    monkeypatch.setattr("cutctl.optimise.plots.save_figure", capture)
     out = tmp_path / "bo"
     assert main(["bo", "--objective", "Smoothness", "--iterations", "5", "--noise", "0.3",
                  "--out", str(out)]) == 0
