@@ -1,10 +1,22 @@
 """Safe file input/output: no pickle on load, atomic writes (temporary name + rename),
-TOML and JSON read with one-line errors naming the file."""
+TOML and JSON read with one-line errors naming the file.
+
+The typed accessors of a parsed TOML document (:func:`toml_number`,
+:func:`toml_numbers`) are the one place where every configuration reader (scene,
+scalpel, tissue, realism, force model, dynamics) turns TOML values into numbers: a
+number is an ``int`` or ``float`` (never a ``bool``, which Python counts as an int,
+nor a string, which numpy would parse) and finite; a list of numbers has exactly the
+shape asked for at every depth. Anything else is None for the reader to refuse with
+its own one-line :class:`~cutctl.errors.ConfigError` naming the key: no wrong type
+reaches numpy's conversions (which raise ``ValueError`` on ``"x"``, or accept ``"1"``
+and ``true``).
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 import tomllib
@@ -162,6 +174,50 @@ def load_toml(path: str | os.PathLike[str], what: str = "config") -> dict[str, A
         raise ConfigError(f"{what} {p}: not UTF-8 text (not a TOML file)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{what} {p}: not valid TOML ({exc})") from None
+
+
+def toml_number(value: Any, integer: bool = False) -> float | int | None:
+    """``value`` if it is a finite TOML number (an integer with ``integer``), else None.
+
+    Args:
+        value: A value of a parsed TOML document.
+        integer: Only an integer will do (returned as ``int``).
+
+    Returns:
+        ``float(value)`` (``int`` with ``integer``), or None: a bool, a string, a list, a
+        table, a date, NaN or an infinity.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    if integer:
+        return value if isinstance(value, int) else None
+    return float(value) if math.isfinite(value) else None
+
+
+def toml_numbers(value: Any, shape: tuple[int, ...]) -> np.ndarray | None:
+    """``value`` as a float64 array of ``shape`` if it is nested lists of exactly that
+    shape whose every leaf is a finite number (:func:`toml_number`), else None.
+
+    Args:
+        value: A value of a parsed TOML document.
+        shape: The lengths at each depth, e.g. ``(3,)`` or ``(7, 6)``.
+    """
+    flat: list[float] = []
+
+    def collect(node: Any, depth: int) -> bool:
+        if depth == len(shape):
+            number = toml_number(node)
+            if number is None:
+                return False
+            flat.append(float(number))
+            return True
+        if not isinstance(node, list) or len(node) != shape[depth]:
+            return False
+        return all(collect(item, depth + 1) for item in node)
+
+    if not collect(value, 0):
+        return None
+    return np.array(flat, dtype=np.float64).reshape(shape)
 
 
 def _json_default(obj: Any) -> Any:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from cutctl.errors import ConfigError
-from cutctl.files import load_toml
+from cutctl.files import load_toml, toml_number
 from cutctl.paths import ROBOTS_DIR
 
 FORCE_MODEL_TOML = ROBOTS_DIR / "force_model.toml"
@@ -114,14 +114,12 @@ def load_settings(path: str | Path | None = None) -> ForceModelSettings:
         if not isinstance(node, dict) or key not in node:
             raise ConfigError(f"config {source}: missing key '{section}.{key}'")
         value = node[key]
-        if kind is int:
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"config {source}: key '{section}.{key}' must be an integer, "
-                                  f"got {value!r}")
-        elif isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"config {source}: key '{section}.{key}' must be a number, "
+        number = toml_number(value, integer=kind is int)
+        if number is None:
+            noun = "an integer" if kind is int else "a finite number"
+            raise ConfigError(f"config {source}: key '{section}.{key}' must be {noun}, "
                               f"got {value!r}")
-        values[field] = kind(value)
+        values[field] = kind(number)
     settings = ForceModelSettings(**values)
     _validate(settings, f"config {source}")
     return settings

@@ -9,14 +9,9 @@ from typing import Any
 import numpy as np
 
 from cutctl.errors import ConfigError
-from cutctl.files import load_toml
+from cutctl.files import load_toml, toml_number, toml_numbers
 from cutctl.paths import ROBOTS_DIR
 from cutctl.spatial import FloatArray, euler_to_matrix
-
-
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, raising :class:`ConfigError` naming the file (``config PATH: ...``)."""
-    return load_toml(path, "config")
 
 
 def _get(table: dict[str, Any], dotted: str, source: Path) -> Any:
@@ -30,16 +25,16 @@ def _get(table: dict[str, Any], dotted: str, source: Path) -> Any:
 
 def _float(table: dict[str, Any], dotted: str, source: Path, positive: bool = True) -> float:
     value = _get(table, dotted, source)
-    if not isinstance(value, int | float) or not np.isfinite(value) or (positive and value <= 0):
+    number = toml_number(value)
+    if number is None or (positive and number <= 0):
         raise ConfigError(f"config {source}: key '{dotted}' must be a "
                           f"{'positive ' if positive else ''}number, got {value!r}")
-    return float(value)
+    return float(number)
 
 
 def _vector(table: dict[str, Any], dotted: str, source: Path, size: int) -> FloatArray:
-    value = _get(table, dotted, source)
-    arr = np.asarray(value, dtype=np.float64) if isinstance(value, list) else np.zeros(0)
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+    arr = toml_numbers(_get(table, dotted, source), (size,))
+    if arr is None:
         raise ConfigError(f"config {source}: key '{dotted}' must be a list of {size} numbers")
     return arr
 
@@ -222,7 +217,7 @@ SCENE_KEYS = {"phantom": ("position", "size", "yaw_deg"), "table": ("height",),
 def load_scalpel_config(path: Path | None = None) -> ScalpelConfig:
     """Read ``robots/scalpel.toml`` (or ``path``)."""
     source = path or ROBOTS_DIR / "scalpel.toml"
-    table = read_toml(source)
+    table = load_toml(source, "config")
     return ScalpelConfig(
         mount_offset_z=_float(table, "mount.offset_z", source),
         pitch_in_hand=float(np.radians(_float(table, "holder.pitch_in_hand_deg", source,
@@ -252,7 +247,7 @@ def load_scene_config(path: Path | str | None = None) -> SceneConfig:
     from cutctl.robot.limits import PANDA_JOINT_LIMITS
 
     source = Path(path) if path is not None else ROBOTS_DIR / "scene.toml"
-    table = read_toml(source)
+    table = load_toml(source, "config")
     for name, value in table.items():
         if name not in SCENE_KEYS:
             raise ConfigError(f"config {source}: unknown table '{name}' (expected "

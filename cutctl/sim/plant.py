@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from cutctl.errors import ConfigError
-from cutctl.robot.config import read_toml
+from cutctl.files import load_toml, toml_numbers
 from cutctl.robot.scene import Scene
 from cutctl.spatial import FloatArray
 
@@ -127,18 +127,15 @@ class PandaDynamics:
 def _array(table: dict, key: str, shape: tuple[int, ...], path: Path) -> FloatArray:
     if key not in table:
         raise ConfigError(f"config {path}: missing key '{key}'")
-    try:
-        value = np.asarray(table[key], dtype=np.float64)
-    except (TypeError, ValueError):
-        value = np.zeros(0)
-    if value.shape != shape or not np.all(np.isfinite(value)):
+    value = toml_numbers(table[key], shape)
+    if value is None:
         raise ConfigError(f"config {path}: key '{key}' must be {shape} numbers")
     return value
 
 
 def load_panda_dynamics(path: Path) -> PandaDynamics:
     """Read the identified friction and inertia; a malformed file is a :class:`ConfigError`."""
-    raw = read_toml(path)
+    raw = load_toml(path, "config")
     for section in ("friction", "inertia"):
         if not isinstance(raw.get(section), dict):
             raise ConfigError(f"config {path}: missing table '[{section}]'")

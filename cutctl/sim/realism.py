@@ -25,7 +25,7 @@ import numpy as np
 
 from cutctl import paths
 from cutctl.errors import ConfigError
-from cutctl.robot.config import read_toml
+from cutctl.files import load_toml, toml_numbers
 from cutctl.sim.plant import PandaDynamics, load_panda_dynamics
 from cutctl.spatial import FloatArray
 
@@ -124,11 +124,8 @@ def _nonnegative(table: dict[str, Any], key: str, size: int, where: str,
                  path: Path) -> FloatArray:
     if key not in table:
         raise ConfigError(f"config {path}: missing key '{where}.{key}'")
-    try:
-        value = np.asarray(table[key], dtype=np.float64)
-    except (TypeError, ValueError):
-        value = np.zeros(0)
-    if value.shape != (size,) or not np.all(np.isfinite(value)) or (value < 0).any():
+    value = toml_numbers(table[key], (size,))
+    if value is None or (value < 0).any():
         raise ConfigError(f"config {path}: key '{where}.{key}' must be a list of {size} "
                           "non-negative numbers")
     return value
@@ -160,7 +157,7 @@ def load_realism(name: str = DEFAULT_REALISM, path: Path | None = None) -> Reali
     if name == "ideal":
         return IDEAL
     path = Path(path) if path is not None else DEFAULT_REALISM_PATH
-    raw = read_toml(path)
+    raw = load_toml(path, "config")
     table = raw.get(name)
     if not isinstance(table, dict):
         known = ", ".join(["ideal", *(k for k, v in raw.items() if isinstance(v, dict))])
