@@ -12,7 +12,7 @@ them with numpy exactly):
   the virtual index h = (n − 1)·(q / 100), i = ⌊h⌋, γ = h − i, and the value
   x₍ᵢ₎ + γ (x₍ᵢ₊₁₎ − x₍ᵢ₎) for γ < 0.5, x₍ᵢ₊₁₎ − (1 − γ)(x₍ᵢ₊₁₎ − x₍ᵢ₎) otherwise (numpy's
   two-sided lerp, exact at both ends); h >= n − 1 gives x₍ₙ₋₁₎;
-* NaN as numpy: a NaN among the values gives NaN (median per slice with ``axis``); no
+* NaN as numpy: a NaN among the values gives NaN; no
   values give NaN (numpy: NaN with a warning for the median, an error for a percentile).
 
 The arithmetic is float64 (integer input is converted first: exact below 2⁵³), so for
@@ -21,51 +21,35 @@ float64 input the results are numpy's bit for bit.
 
 from __future__ import annotations
 
-from typing import overload
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
 
-
-@overload
-def median(values: ArrayLike, axis: None = None) -> float: ...
-@overload
-def median(values: ArrayLike, axis: int) -> FloatArray: ...
-
-
-def median(values: ArrayLike, axis: int | None = None) -> float | FloatArray:
-    """The median of ``values`` (all of them, or along ``axis``): ``np.median``'s result.
+def median(values: ArrayLike) -> float:
+    """The median of all ``values``: ``np.median``'s result.
 
     With x₍₀₎ <= … <= x₍ₙ₋₁₎ the n values sorted: x₍ₖ₎ for n = 2k + 1, (x₍ₖ₋₁₎ + x₍ₖ₎) / 2
     for n = 2k; only those order statistics (and the largest, for the NaN check: NaN
     sorts last) are placed, by ``np.partition``.
 
     Args:
-        values: The values (any shape; converted to float64).
-        axis: None: the median of all values; an axis: the medians along it (that axis
-            removed from the shape).
+        values: The values (any shape, flattened; converted to float64).
 
     Returns:
-        A float (``axis`` None) or a float64 array; NaN where a NaN is among the values
-        or there are none.
+        The median; NaN where a NaN is among the values or there are none.
     """
-    data = np.asarray(values, dtype=np.float64)
-    data = data.reshape(-1) if axis is None else np.moveaxis(data, axis, 0)
+    data = np.asarray(values, dtype=np.float64).reshape(-1)
     n = data.shape[0]
     if n == 0:
-        empty = np.full(data.shape[1:], np.nan)
-        return float("nan") if axis is None else empty
+        return float("nan")
     half = n // 2
     kth = [half - 1, half, n - 1] if n % 2 == 0 else [half, n - 1]
-    part = np.partition(data, kth, axis=0)
+    part = np.partition(data, kth)
+    if np.isnan(part[n - 1]):
+        return float("nan")
     if n % 2 == 0:
-        middle = (part[half - 1] + part[half]) / 2.0
-    else:
-        middle = part[half].copy()
-    middle = np.where(np.isnan(part[n - 1]), np.nan, middle)
-    return float(middle) if axis is None else np.asarray(middle, dtype=np.float64)
+        return float((part[half - 1] + part[half]) / 2.0)
+    return float(part[half])
 
 
 def percentile(values: ArrayLike, q: float) -> float:

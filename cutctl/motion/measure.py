@@ -17,9 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cutctl.motion import quaternions
 from cutctl.robot.limits import CartesianLimits
-from cutctl.spatial import FloatArray
+from cutctl.spatial import FloatArray, normalize_quaternion, relative_rotvec
 
 LIMIT_NAMES = tuple(f.name for f in fields(CartesianLimits))  # the max_ratio keys
 
@@ -53,9 +52,9 @@ def finite_difference_rates(position: FloatArray, quaternion: FloatArray,
         quaternion: (M, 4) orientations (w, x, y, z).
         dt: Sampling period [s].
     """
-    unit = quaternions.normalize(quaternion)
+    unit = normalize_quaternion(quaternion)
     velocity = np.diff(position, axis=0) / dt
-    angular_velocity = quaternions.relative_rotvec(unit[:-1], unit[1:], "space") / dt
+    angular_velocity = relative_rotvec(unit[:-1], unit[1:], "space") / dt
     acceleration = np.diff(velocity, axis=0) / dt
     angular_acceleration = np.diff(angular_velocity, axis=0) / dt
     return CartesianRates(

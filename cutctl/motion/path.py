@@ -7,7 +7,7 @@ Two kinds of path, evaluated the same way (:class:`PathSample`):
   reproduces its nominal timing. Position: C2 cubic spline (not-a-knot).
   Orientation: cubic in the rotation vector per interval with continuous angular rate
   and acceleration (the construction of scipy's ``RotationSpline``). Both are the numpy
-  splines of :mod:`cutctl.motion.splines`, the rotations :mod:`cutctl.motion.quaternions`
+  splines of :mod:`cutctl.motion.splines`, the rotations :mod:`cutctl.spatial`
   (no ``scipy.interpolate`` or ``scipy.spatial`` imported by this module).
 * :class:`LinearPath`, a straight segment between two poses for approach and
   retract, s = u ∈ [0, 1]: p(u) = p0 + u (p1 − p0), R(u) = exp(u [θk]×) R0
@@ -29,9 +29,15 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from cutctl.errors import InputError
-from cutctl.motion import quaternions
 from cutctl.motion.splines import RotationCubic, not_a_knot_spline
-from cutctl.spatial import FloatArray, quaternion_to_matrix
+from cutctl.spatial import (
+    FloatArray,
+    compose_quaternions,
+    normalize_quaternion,
+    quaternion_to_matrix,
+    relative_rotvec,
+    rotvec_to_quaternion,
+)
 from cutctl.trajectory import Trajectory
 
 # Step of the central difference giving d²w/ds² of the rotation spline [s].
@@ -168,11 +174,11 @@ class LinearPath:
                  end_position: FloatArray, end_quaternion: FloatArray) -> None:
         self.start_position = np.asarray(start_position, dtype=np.float64).reshape(3)
         self.end_position = np.asarray(end_position, dtype=np.float64).reshape(3)
-        self._start_quaternion = quaternions.normalize(np.asarray(start_quaternion,
+        self._start_quaternion = normalize_quaternion(np.asarray(start_quaternion,
                                                                   np.float64).reshape(4))
-        end = quaternions.normalize(np.asarray(end_quaternion, np.float64).reshape(4))
+        end = normalize_quaternion(np.asarray(end_quaternion, np.float64).reshape(4))
         self.displacement = self.end_position - self.start_position  # [m]
-        self.rotation_vector = quaternions.relative_rotvec(  # [rad]
+        self.rotation_vector = relative_rotvec(  # [rad]
             self._start_quaternion, end, "space")
 
     @property
@@ -194,8 +200,8 @@ class LinearPath:
         """Pose and derivatives at u = ``s`` (clipped into [0, 1]); ``order`` is ignored."""
         u = np.clip(np.atleast_1d(np.asarray(s, dtype=np.float64)), 0.0, 1.0)
         n = u.shape[0]
-        quaternion = quaternions.multiply(
-            quaternions.from_rotvec(u[:, None] * self.rotation_vector), self._start_quaternion)
+        quaternion = compose_quaternions(
+            rotvec_to_quaternion(u[:, None] * self.rotation_vector), self._start_quaternion)
         zeros = np.zeros((n, 3))
         return PathSample(
             s=u,

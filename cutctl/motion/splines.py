@@ -45,8 +45,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from cutctl.motion import quaternions
-from cutctl.spatial import FloatArray, split_small_angle
+from cutctl.spatial import (
+    FloatArray,
+    compose_quaternions,
+    normalize_quaternion,
+    relative_rotvec,
+    rotvec_to_quaternion,
+    split_small_angle,
+)
 from cutctl.spatial import skew as cross_matrix
 
 # Below this rotation angle [rad] the coefficients k, k1, k2, k3 are Taylor series to
@@ -251,20 +257,13 @@ def _rate_quadratic_term(rotvec: FloatArray, rotvec_dot: FloatArray) -> FloatArr
     """
     _, k2, k1_dash, k2_dash = _rate_coefficients(np.linalg.norm(rotvec, axis=1))
     dot = np.sum(rotvec * rotvec_dot, axis=1)
-    cross = _cross(rotvec, rotvec_dot)
-    return (dot[:, None] * (k1_dash[:, None] * cross + k2_dash[:, None] * _cross(rotvec, cross))
-            + k2[:, None] * _cross(rotvec_dot, cross))
+    cross = np.cross(rotvec, rotvec_dot)
+    return (dot[:, None] * (k1_dash[:, None] * cross + k2_dash[:, None] * np.cross(rotvec, cross))
+            + k2[:, None] * np.cross(rotvec_dot, cross))
 
 
 def _matvec(matrices: FloatArray, vectors: FloatArray) -> FloatArray:
     return np.einsum("nij,nj->ni", matrices, vectors)
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """(n, 3) a × b row by row: ``np.cross``'s expressions without its axis handling."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
 def _rate_coefficients(angle: FloatArray
@@ -296,13 +295,13 @@ def _rate_and_acceleration(rotvec: FloatArray, rotvec_dot: FloatArray,
     """
     k1, k2, k1_dash, k2_dash = _rate_coefficients(np.linalg.norm(rotvec, axis=1))
     k1, k2 = k1[:, None], k2[:, None]
-    cross = _cross(rotvec, rotvec_dot)  # r × ṙ
-    rate = rotvec_dot - k1 * cross + k2 * _cross(rotvec, cross)
+    cross = np.cross(rotvec, rotvec_dot)  # r × ṙ
+    rate = rotvec_dot - k1 * cross + k2 * np.cross(rotvec, cross)
     dot = np.sum(rotvec * rotvec_dot, axis=1)[:, None]
-    quadratic = (dot * (k1_dash[:, None] * cross + k2_dash[:, None] * _cross(rotvec, cross))
-                 + k2 * _cross(rotvec_dot, cross))  # ν(r, ṙ)
-    cross_ddot = _cross(rotvec, rotvec_ddot)  # r × r̈
-    acceleration = (rotvec_ddot - k1 * cross_ddot + k2 * _cross(rotvec, cross_ddot)) + quadratic
+    quadratic = (dot * (k1_dash[:, None] * cross + k2_dash[:, None] * np.cross(rotvec, cross))
+                 + k2 * np.cross(rotvec_dot, cross))  # ν(r, ṙ)
+    cross_ddot = np.cross(rotvec, rotvec_ddot)  # r × r̈
+    acceleration = (rotvec_ddot - k1 * cross_ddot + k2 * np.cross(rotvec, cross_ddot)) + quadratic
     return rate, acceleration
 
 
@@ -316,9 +315,9 @@ class RotationCubic:
 
     def __init__(self, t: FloatArray, quaternion: FloatArray) -> None:
         self.knots = np.asarray(t, dtype=np.float64)
-        self.quaternion = quaternions.normalize(quaternion)
+        self.quaternion = normalize_quaternion(quaternion)
         h = np.diff(self.knots)
-        steps = quaternions.relative_rotvec(  # ρ_i [rad]
+        steps = relative_rotvec(  # ρ_i [rad]
             self.quaternion[:-1], self.quaternion[1:], "body")
         rates = steps / h[:, None]  # ω at t_0 … t_{N−2}, first guess [rad/s]
         if self.knots.shape[0] == 2:
@@ -372,7 +371,7 @@ class RotationCubic:
         index, x = self.rotvec.piece(np.asarray(t, dtype=np.float64))
         r, r_dot, r_ddot = self.rotvec.derivatives_in(index, x, 2)
         rate, acceleration = _rate_and_acceleration(r, r_dot, r_ddot)
-        rotation = quaternions.multiply(self.quaternion[index], quaternions.from_rotvec(r))
+        rotation = compose_quaternions(self.quaternion[index], rotvec_to_quaternion(r))
         return rotation, rate, acceleration
 
     def angular_acceleration(self, t: FloatArray) -> FloatArray:

@@ -43,16 +43,6 @@ def test_median_of_integers_equals_numpy() -> None:
         assert median(values) == np.median(values)
 
 
-@pytest.mark.parametrize("axis", [0, 1, -1])
-def test_median_along_an_axis_equals_numpy(axis: int) -> None:
-    rng = np.random.default_rng(2)
-    for shape in [(1, 3, 2), (4, 5, 3), (7, 2, 6), (6, 6, 1)]:
-        values = rng.normal(size=shape)
-        ours = median(values, axis=axis)
-        assert ours.dtype == np.float64
-        assert np.array_equal(ours, np.median(values, axis=axis))
-
-
 @pytest.mark.parametrize("q", [0, 50, 99, 100, 0.5, 25, 37.3, 99.9])
 @pytest.mark.parametrize("n", [1, 2, 3, 10, 101, 1000])
 def test_percentile_equals_numpy(n: int, q: float) -> None:
@@ -89,19 +79,17 @@ def test_nan_and_infinite_values_as_numpy(values: list[float]) -> None:
             assert _same(percentile(values, q), float(np.percentile(values, q)))
 
 
-def test_nan_in_one_slice_only() -> None:
+def test_a_nan_among_the_values_gives_nan() -> None:
     values = np.arange(12.0).reshape(3, 4)
+    assert median(values) == np.median(values)  # flattened, as numpy's
     values[1, 2] = np.nan
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        expected = np.median(values, axis=1)
-    assert np.array_equal(median(values, axis=1), expected, equal_nan=True)
-    assert np.isnan(median(values, axis=1)[1]) and not np.isnan(median(values, axis=1)[0])
+    assert np.isnan(median(values)) and np.isnan(np.median(values))
+    assert np.isnan(median(values[1])) and median(values[0]) == np.median(values[0])
 
 
 def test_no_values_give_nan() -> None:
     assert np.isnan(median([])) and np.isnan(percentile([], 50))
-    assert median(np.empty((0, 3)), axis=0).shape == (3,)
+    assert np.isnan(median(np.empty((0, 3))))
 
 
 @pytest.mark.parametrize("q", [-1.0, 100.5, float("nan")])
@@ -131,7 +119,7 @@ def test_unique_sorted_collapses_nans_as_numpy() -> None:
 def test_helpers_import_no_numpy_ma() -> None:
     """The point of the module: a fresh interpreter using all three has no numpy.ma."""
     probe = ("import sys; from cutctl.stats import median, percentile, unique_sorted; "
-             "median([3.0, 1.0, 2.0, 4.0]); median([[1.0, 2.0]], axis=1); "
+             "median([3.0, 1.0, 2.0, 4.0]); median([[1.0, 2.0]]); "
              "percentile([1.0, 5.0, 2.0], 99); unique_sorted([2, 1, 2]); "
              "print('numpy.ma' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,

@@ -1,4 +1,5 @@
-"""cutctl.motion.quaternions against scipy's Rotation (signs included) and its algebra."""
+"""cutctl.spatial's quaternion operations (those the motion layer uses) against scipy's
+Rotation (signs included) and their algebra."""
 
 from __future__ import annotations
 
@@ -6,8 +7,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cutctl.motion import quaternions
-from cutctl.spatial import quaternion_to_matrix
+from cutctl.spatial import (
+    compose_quaternions,
+    conjugate_quaternion,
+    quaternion_to_matrix,
+    quaternion_to_rotvec,
+    relative_rotvec,
+    rotvec_to_quaternion,
+)
 
 
 def _quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -32,27 +39,27 @@ def test_product_equals_scipy_composition(rng: np.random.Generator) -> None:
     p, q = _quaternions(rng, 200), _quaternions(rng, 200)
     expected = (Rotation.from_quat(p, scalar_first=True)
                 * Rotation.from_quat(q, scalar_first=True)).as_quat(scalar_first=True)
-    np.testing.assert_allclose(quaternions.multiply(p, q), expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(compose_quaternions(p, q), expected, rtol=0, atol=1e-15)
 
 
 def test_rotation_vectors_equal_scipy(rng: np.random.Generator) -> None:
     v = _rotation_vectors(rng, 200)
-    q = quaternions.from_rotvec(v)
+    q = rotvec_to_quaternion(v)
     np.testing.assert_allclose(q, Rotation.from_rotvec(v).as_quat(scalar_first=True),
                                rtol=0, atol=1e-15)
     unit = _quaternions(rng, 200)
-    np.testing.assert_allclose(quaternions.to_rotvec(unit),
+    np.testing.assert_allclose(quaternion_to_rotvec(unit),
                                Rotation.from_quat(unit, scalar_first=True).as_rotvec(),
                                rtol=0, atol=1e-14)
-    np.testing.assert_allclose(quaternions.to_rotvec(q), v, rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(quaternion_to_rotvec(q), v, rtol=1e-12, atol=1e-20)
 
 
 def test_products_compose_the_rotations(rng: np.random.Generator) -> None:
     p, q = _quaternions(rng, 100), _quaternions(rng, 100)
     matrices = quaternion_to_matrix(p)
-    np.testing.assert_allclose(quaternion_to_matrix(quaternions.multiply(p, q)),
+    np.testing.assert_allclose(quaternion_to_matrix(compose_quaternions(p, q)),
                                matrices @ quaternion_to_matrix(q), rtol=0, atol=1e-14)
-    identity = quaternion_to_matrix(quaternions.multiply(p, quaternions.conjugate(p)))
+    identity = quaternion_to_matrix(compose_quaternions(p, conjugate_quaternion(p)))
     np.testing.assert_allclose(identity, np.broadcast_to(np.eye(3), identity.shape), atol=1e-15)
 
 
@@ -63,7 +70,7 @@ def test_exp_is_the_rotation_about_the_vector(rng: np.random.Generator) -> None:
     k = v / angle
     u = np.cross(k, rng.normal(size=k.shape))
     u /= np.linalg.norm(u, axis=1, keepdims=True)
-    matrices = quaternion_to_matrix(quaternions.from_rotvec(v))
+    matrices = quaternion_to_matrix(rotvec_to_quaternion(v))
     np.testing.assert_allclose(np.einsum("nij,nj->ni", matrices, v), v, atol=1e-14)
     np.testing.assert_allclose(np.einsum("nij,nj->ni", matrices, u),
                                u * np.cos(angle) + np.cross(k, u) * np.sin(angle), atol=1e-14)
@@ -78,18 +85,18 @@ def test_relative_rotation_vector_equals_scipy(rng: np.random.Generator, frame: 
     step = Rotation.from_rotvec(steps)
     end_rotation = step * start_rotation if frame == "space" else start_rotation * step
     end = end_rotation.as_quat(scalar_first=True) * rng.choice([-1, 1], (200, 1))
-    got = quaternions.relative_rotvec(start, end, frame)  # type: ignore[arg-type]
+    got = relative_rotvec(start, end, frame)  # type: ignore[arg-type]
     expected = (end_rotation * start_rotation.inv() if frame == "space"
                 else start_rotation.inv() * end_rotation).as_rotvec()
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)
     np.testing.assert_allclose(got, steps, rtol=1e-9, atol=1e-15)  # the step it was built from
     # The composition it stands for: R_end = exp(v) R_start, or R_start exp(v).
-    turn = quaternion_to_matrix(quaternions.from_rotvec(got))
+    turn = quaternion_to_matrix(rotvec_to_quaternion(got))
     start_matrix = quaternion_to_matrix(start)
     rebuilt = turn @ start_matrix if frame == "space" else start_matrix @ turn
     np.testing.assert_allclose(rebuilt, quaternion_to_matrix(end), rtol=0, atol=1e-14)
     with pytest.raises(ValueError, match="frame"):
-        quaternions.relative_rotvec(start, end, "world")  # type: ignore[arg-type]
+        relative_rotvec(start, end, "world")  # type: ignore[arg-type]
 
 
 def test_raw_product_is_the_composition_scaled_by_the_norms(rng: np.random.Generator) -> None:
@@ -107,7 +114,7 @@ def test_raw_product_is_the_composition_scaled_by_the_norms(rng: np.random.Gener
 
     expected = (Rotation.from_quat(p, scalar_first=True)
                 * Rotation.from_quat(q, scalar_first=True)).as_quat(scalar_first=True)
-    composed = quaternions.multiply(p, q)
+    composed = compose_quaternions(p, q)
     sign = np.where(np.sum(composed * expected, axis=1) < 0.0, -1.0, 1.0)[:, None]
     np.testing.assert_allclose(composed, sign * expected, rtol=0, atol=1e-14)
 
@@ -127,10 +134,10 @@ def test_small_angle_split_and_series_at_both_thresholds() -> None:
     mpmath.mp.dps = 50
     for theta in (ROTVEC_SERIES_ANGLE, 0.3 * ROTVEC_SERIES_ANGLE):
         v = np.array([theta, 0.0, 0.0])
-        q = quaternions.from_rotvec(v)
+        q = rotvec_to_quaternion(v)
         half = mpmath.mpf(theta) / 2
         assert abs(q[1] - float(mpmath.sin(half))) <= 1e-16 * abs(q[1])
-        rotvec = quaternions.to_rotvec(np.array([float(mpmath.cos(half)),
+        rotvec = quaternion_to_rotvec(np.array([float(mpmath.cos(half)),
                                                  float(mpmath.sin(half)), 0.0, 0.0]))
         assert abs(rotvec[0] - theta) <= 4e-16 * theta
     for theta in (_SMALL_ANGLE, 0.3 * _SMALL_ANGLE):
