@@ -99,13 +99,13 @@ def run_execute(args: argparse.Namespace) -> int:
             figures = FigureWorker()
         if args.out.exists() and not args.out.is_dir():
             raise InputError(f"--out {args.out}: exists and is not a directory")
-        from cutctl.files import require_writable_dir
-
-        require_writable_dir(args.out, f"--out {args.out}")  # fail now, not after the simulation
-        if args.video:  # no OpenGL here: exit 2 now, not after the simulation
+        if args.video:  # no OpenGL here: exit 2 now (before --out is created), not after
             from cutctl.render.command import require_gl
 
             require_gl()
+        from cutctl.files import require_writable_dir
+
+        require_writable_dir(args.out, f"--out {args.out}")  # fail now, not after the simulation
 
         from cutctl.execute.outputs import write_outputs
         from cutctl.execute.pipeline import ExecuteOptions, execute_trajectory

@@ -31,32 +31,16 @@ and no strip.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from cutctl.errors import RenderError, WorkerDied
-from cutctl.execute.worker import PREPARATION_NICENESS, Worker
+from cutctl.execute.worker import PREPARATION_NICENESS, Worker, WorkerAnswer
 
 if TYPE_CHECKING:
     from cutctl.render.replay import Replay
     from cutctl.robot.config import SceneConfig
-
-
-@dataclass(frozen=True)
-class StripAnswer:
-    """What the child reports of the strip it wrote.
-
-    Attributes:
-        path: The PNG written.
-        seconds: Wall time from the request to the file written [s] (``time.monotonic``,
-            CLOCK_MONOTONIC: one clock for both processes).
-        ahead_seconds: Wall time of the child's preparation before the request [s].
-    """
-
-    path: Path
-    seconds: float
-    ahead_seconds: float
 
 
 def _prepare(config: SceneConfig) -> Any:
@@ -125,8 +109,9 @@ class KeyframeWorker:
         """Ask for the strip of ``replay`` at ``path`` (sent from a thread: returns at once)."""
         self._worker.submit((replay, str(path)))
 
-    def collect(self, timeout_s: float | None = None) -> StripAnswer:
-        """Wait for the child's answer, or raise its exception again here.
+    def collect(self, timeout_s: float | None = None) -> WorkerAnswer:
+        """Wait for the child's answer (its ``result``: the strip's path, a ``Path``), or
+        raise its exception again here.
 
         Raises:
             RenderError: No OpenGL in the child, no answer within ``timeout_s`` [s] (the
@@ -138,7 +123,7 @@ class KeyframeWorker:
             answer = self._worker.collect(timeout_s)
         except (TimeoutError, WorkerDied) as exc:  # hung or dead: no strip, one warning
             raise RenderError(str(exc)) from exc
-        return StripAnswer(Path(answer.result), answer.seconds, answer.ahead_seconds)
+        return replace(answer, result=Path(answer.result))
 
     def close(self) -> None:
         """Stop the child unless it has answered (:meth:`Worker.close`)."""

@@ -73,7 +73,7 @@ def _keyframes(result: ExecutionResult, out_dir: Path,
         stages = timing.setdefault("stages", {})
         stages["keyframes_s"] = answer.seconds
         stages["keyframes_ahead_s"] = answer.ahead_seconds
-    return [answer.path]
+    return [answer.result]
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,

@@ -116,7 +116,7 @@ def load_settings(path: str | Path | None = None) -> ForceModelSettings:
         value = node[key]
         number = toml_number(value, integer=kind is int)
         if number is None:
-            noun = "an integer" if kind is int else "a finite number"
+            noun = "an integer" if kind is int else "a number"
             raise ConfigError(f"config {source}: key '{section}.{key}' must be {noun}, "
                               f"got {value!r}")
         values[field] = kind(number)

@@ -22,10 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cutctl.errors import RenderError
+from cutctl.phases import CUT
 from cutctl.png import save_png
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
-from cutctl.render.replay import CUT_PHASE, Replay, replay_from_log, scene_config_of
+from cutctl.render.replay import Replay, replay_from_log, scene_config_of
 from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.skill.sections import true_runs
@@ -51,7 +52,7 @@ def keyframe_samples(replay: Replay) -> list[tuple[str, int]]:
         start, stop = runs[0]
         names = ("entry", "25 %", "50 %", "75 %", "exit")
     else:
-        cut = (np.flatnonzero(replay.phase == CUT_PHASE) if replay.phase is not None
+        cut = (np.flatnonzero(replay.phase == CUT) if replay.phase is not None
                else np.array([], dtype=np.int64))
         start, stop = (int(cut[0]), int(cut[-1]) + 1) if len(cut) else (0, len(replay.t))
         names = ("start", "25 %", "50 %", "75 %", "end")

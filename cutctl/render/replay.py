@@ -27,9 +27,6 @@ from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.skill.sections import true_runs
 from cutctl.spatial import FloatArray
 
-PHASE_LABELS = PHASE_NAMES  # the log's ``phase`` codes (cutctl.phases)
-CUT_PHASE = CUT
-
 
 @dataclass(frozen=True)
 class Replay:
@@ -93,8 +90,8 @@ class Replay:
         if self.phase is None:
             return "-"
         code = int(self.phase[index])
-        label = PHASE_LABELS.get(code, str(code))
-        if code != CUT_PHASE:
+        label = PHASE_NAMES.get(code, str(code))
+        if code != CUT:
             return label
         runs = true_runs(self.in_tissue)
         for number, (start, stop) in enumerate(runs, start=1):

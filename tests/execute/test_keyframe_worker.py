@@ -86,13 +86,13 @@ def test_the_strip_equals_the_in_process_strip_of_the_runs_scene(
     worker.submit(replay, tmp_path / "worker.png")
     answer = worker.collect()
     worker.close()
-    assert answer.path == tmp_path / "worker.png" and answer.ahead_seconds > 0
+    assert answer.result == tmp_path / "worker.png" and answer.ahead_seconds > 0
     _in_a_fork(cutctl.render.keyframes.write_keyframes, replay, tmp_path / "here.png")
-    np.testing.assert_array_equal(_pixels(answer.path), _pixels(tmp_path / "here.png"))
+    np.testing.assert_array_equal(_pixels(answer.result), _pixels(tmp_path / "here.png"))
     if recorded is None:  # the prepared scene's strip would differ: the test can fail
         _in_a_fork(cutctl.render.keyframes.write_keyframes,
                    replace(replay, scene_config=prepared), tmp_path / "other.png")
-        assert not np.array_equal(_pixels(answer.path), _pixels(tmp_path / "other.png"))
+        assert not np.array_equal(_pixels(answer.result), _pixels(tmp_path / "other.png"))
 
 
 def test_write_outputs_with_a_worker_writes_what_it_writes_without(

@@ -180,7 +180,7 @@ def test_the_typed_accessors(value: Any) -> None:
                  and math.isfinite(value))
     assert (number is not None) == is_number
     if is_number:
-        assert number == value
+        assert number == float(value)
     vector = [value, 0.5, 1]
     parsed = toml_numbers(vector, (3,))
     assert (parsed is not None) == is_number

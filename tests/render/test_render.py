@@ -396,4 +396,4 @@ def test_execute_video_without_gl_exits_2_before_running(tmp_path: Path,
     code = main(["execute", str(TRAJECTORIES_DIR / "example.npz"), "--out", str(out),
                  "--video", "--quiet"])
     assert code == 2 and "OpenGL" in capsys.readouterr().err
-    assert not out.exists() or list(out.iterdir()) == []
+    assert not out.exists()  # refused before --out is created
