@@ -440,6 +440,7 @@ def _scene_section(config: SceneConfig) -> dict[str, Any]:
     """The report's ``scene``: which placement the run used."""
     return {"file": config.source, "phantom_position_m": config.phantom_position.tolist(),
             "phantom_yaw_deg": float(np.degrees(config.phantom_yaw)),
+            "phantom_yaw_rad": float(config.phantom_yaw),  # lossless, for the replay
             "home_solved": config.home_solved}
 
 

@@ -26,7 +26,7 @@ from cutctl.phases import CUT
 from cutctl.png import save_png
 from cutctl.render.kerf import kerf_path
 from cutctl.render.renderer import FrameOverlay, RunRenderer
-from cutctl.render.replay import Replay, replay_from_log, scene_config_of
+from cutctl.render.replay import Replay, replay_from_log
 from cutctl.robot.config import SceneConfig, load_scene_config
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.skill.sections import true_runs
@@ -112,41 +112,29 @@ def scene_geometry(config: SceneConfig | None) -> tuple[float, ...]:
             float(config.phantom_yaw), float(config.table_height))
 
 
-def recorded_placement(config: SceneConfig) -> SceneConfig:
-    """``config`` as a replay of its run reads it back from report.json's ``scene``
-    (:func:`cutctl.render.replay.scene_config_of`): the yaw through degrees moves ~4 %
-    of yaws by an ulp. ``config`` itself if that changes more (its file was edited since)."""
-    recorded = scene_config_of({"scene": {
-        "file": config.source, "phantom_position_m": config.phantom_position.tolist(),
-        "phantom_yaw_deg": float(np.degrees(config.phantom_yaw))}}) or config
-    close = np.allclose(scene_geometry(recorded), scene_geometry(config), rtol=0, atol=1e-12)
-    return recorded if close else config
-
-
 def prepare_renderer(config: SceneConfig, tile_size: tuple[int, int] = TILE_SIZE,
                      camera: str = CAMERA) -> RunRenderer:
     """The strip's renderer made before the run's log exists, its shaders compiled.
 
-    The scene is built for :func:`recorded_placement` of ``config``, so that
-    :func:`render_keyframes` uses it for the run's replay. One frame is drawn at the
-    home pose with a kerf segment, a force arrow and the HUD: llvmpipe compiles the
-    shaders of each on first use (the first tile cost 0.06 s against 0.013 s for the
-    next). CPU of a fresh process (``MUJOCO_GL=disable`` as in ``cutctl execute``,
-    medians of 20, 2 cores): 0.36 s in all, of it the EGL context 0.11 s, the
-    ``MjrContext`` 0.155 s (its texture mipmaps' shaders; no shadow map, one-tile
-    buffer), the warm-up frame 0.05 s, the scene 0.026 s.
+    The scene is built for ``config``, the placement the run's report records losslessly
+    (``phantom_yaw_rad``), so that :func:`render_keyframes` uses it for the run's
+    replay. One frame is drawn at the home pose with a kerf segment, a force arrow and
+    the HUD: llvmpipe compiles the shaders of each on first use (the first tile cost
+    0.06 s against 0.013 s for the next). CPU of a fresh process (``MUJOCO_GL=disable``
+    as in ``cutctl execute``, medians of 20, 2 cores): 0.36 s in all, of it the EGL
+    context 0.11 s, the ``MjrContext`` 0.155 s (its texture mipmaps' shaders; no shadow
+    map, one-tile buffer), the warm-up frame 0.05 s, the scene 0.026 s.
 
     Raises:
         RenderError: No OpenGL context can be made here.
     """
-    recorded = recorded_placement(config)
-    renderer = _renderer(build_scene(config=recorded, visual=True, skybox=SKYBOX), tile_size,
+    renderer = _renderer(build_scene(config=config, visual=True, skybox=SKYBOX), tile_size,
                          camera)
     try:
-        segment = recorded.transform_phantom_to_world(np.array([[0.0, 0.0, 0.0],
-                                                                [0.01, 0.0, 0.0]]))
-        q_home = (np.zeros(7) if recorded.q_home is None
-                  else np.asarray(recorded.q_home, dtype=np.float64))
+        segment = config.transform_phantom_to_world(np.array([[0.0, 0.0, 0.0],
+                                                             [0.01, 0.0, 0.0]]))
+        q_home = (np.zeros(7) if config.q_home is None
+                  else np.asarray(config.q_home, dtype=np.float64))
         renderer.render(q_home, FrameOverlay(kerf_lines=[segment],
                                              force_blade=np.array([1.0, 0.0, 0.0]),
                                              hud_labels="warm-up\n|F|",

@@ -176,8 +176,10 @@ def scene_config_of(report: Mapping[str, Any]) -> SceneConfig | None:
     """The phantom placement a run used, from report.json's ``scene`` section.
 
     The section's file is read if it still exists (else ``robots/scene.toml``), then
-    the recorded ``phantom_position_m`` and ``phantom_yaw_deg`` are applied, so the
-    replay draws the phantom where the run had it. None without a section (defaults).
+    the recorded ``phantom_position_m`` and ``phantom_yaw_rad`` are applied, so the
+    replay draws the phantom exactly where the run had it (a report written before the
+    radians were recorded: ``phantom_yaw_deg``, which moves ~4 % of yaws by an ulp).
+    None without a section (defaults).
     """
     section = report.get("scene")
     if not isinstance(section, dict):
@@ -192,9 +194,11 @@ def scene_config_of(report: Mapping[str, Any]) -> SceneConfig | None:
     position = section.get("phantom_position_m")
     if isinstance(position, list) and len(position) == 3:
         changes["phantom_position"] = np.asarray(position, dtype=np.float64)
-    yaw = section.get("phantom_yaw_deg")
-    if isinstance(yaw, int | float):
-        changes["phantom_yaw"] = float(np.radians(yaw))
+    yaw_rad, yaw_deg = section.get("phantom_yaw_rad"), section.get("phantom_yaw_deg")
+    if isinstance(yaw_rad, int | float) and not isinstance(yaw_rad, bool):
+        changes["phantom_yaw"] = float(yaw_rad)
+    elif isinstance(yaw_deg, int | float) and not isinstance(yaw_deg, bool):
+        changes["phantom_yaw"] = float(np.radians(yaw_deg))
     return replace(config, **changes) if changes else config
 
 

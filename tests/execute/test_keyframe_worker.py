@@ -28,7 +28,7 @@ from cutctl.errors import RenderError
 from cutctl.execute.keyframe_worker import KeyframeWorker, gl_driver_loaded
 from cutctl.execute.outputs import write_outputs
 from cutctl.files import atomic_path
-from cutctl.render.keyframes import recorded_placement, scene_geometry
+from cutctl.render.keyframes import scene_geometry
 from cutctl.render.replay import replay_from_log
 from cutctl.robot.config import load_scene_config
 from tests.report.helpers import synthetic_log
@@ -57,19 +57,24 @@ def _in_a_fork(function: Any, *args: Any) -> None:
 def _section(config: Any) -> dict[str, Any]:
     """report.json's ``scene`` for a placement (cutctl.execute.pipeline's)."""
     return {"file": config.source, "phantom_position_m": config.phantom_position.tolist(),
-            "phantom_yaw_deg": float(np.degrees(config.phantom_yaw))}
+            "phantom_yaw_deg": float(np.degrees(config.phantom_yaw)),
+            "phantom_yaw_rad": float(config.phantom_yaw)}
 
 
 YAWED = replace(load_scene_config(), phantom_yaw=float(np.radians(-24.0)))  # an ulp moves
 
 
 def test_the_prepared_placement_is_the_one_the_replay_reads_back() -> None:
-    """The worker prepares the scene the strip of the run's replay is drawn in (else it
-    would rebuild): through report.json's degrees this yaw moves by an ulp."""
+    """The worker prepares the run's scene, the one the strip of the run's replay is
+    drawn in (else it would rebuild): report.json records the yaw in radians, exactly;
+    through its degrees alone (a report of an older run) this yaw moves by an ulp."""
     replay = replay_from_log(_log(), {"scene": _section(YAWED)}, path="log")
-    geometry = scene_geometry(recorded_placement(YAWED))
-    assert geometry == scene_geometry(replay.scene_config)
-    assert geometry != scene_geometry(YAWED)
+    assert scene_geometry(replay.scene_config) == scene_geometry(YAWED)
+    old = {k: v for k, v in _section(YAWED).items() if k != "phantom_yaw_rad"}
+    older = replay_from_log(_log(), {"scene": old}, path="log")
+    assert scene_geometry(older.scene_config) != scene_geometry(YAWED)
+    assert np.allclose(scene_geometry(older.scene_config), scene_geometry(YAWED),
+                       rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(("prepared", "recorded"), [
