@@ -189,6 +189,8 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
 
 
 def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, skybox: bool) -> None:
+    from cutctl.robot.scene import TABLE_HALF_SIZE_M, table_centre  # (scene imports this)
+
     world = spec.worldbody
     for name, material in (("phantom", SKIN_MATERIAL), ("table", "table")):
         geom = spec.geom(name)  # added by cutctl.robot.scene
@@ -197,11 +199,15 @@ def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, skybox: bool) -> 
     table_top = config.table_height
     top = np.asarray(config.phantom_position, dtype=float)
     yaw_quat = matrix_to_quaternion(config.rotation).tolist()
-    # Table legs down to the floor (z = 0) under the corners of the scene's table slab.
+    # Table legs down to the floor (z = 0) under the corners of the scene's table slab,
+    # 0.03 m inside its edges.
     leg_height = max(table_top - 0.02, 0.01)
+    centre = table_centre(config)
+    inset = np.asarray(TABLE_HALF_SIZE_M) - 0.03
     for sx in (-1, 1):
         for sy in (-1, 1):
-            corner = config.transform_phantom_to_world(np.array([sx * 0.27, sy * 0.37, 0.0]))
+            corner = config.transform_phantom_to_world(
+                np.array([centre[0] + sx * inset[0], centre[1] + sy * inset[1], 0.0]))
             leg = world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX,
                                  size=[0.015, 0.015, 0.5 * leg_height],
                                  pos=[corner[0], corner[1], 0.5 * leg_height],
