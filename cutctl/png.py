@@ -19,7 +19,8 @@ keyframe strip (2400 x 360 px of rendered scene) at level 2: 29.5 ms and 190 KB 
 Pillow, 9.7 ms and 164 KB here. Every reader decodes the pixels exactly
 (tests/io/test_png.py, against Pillow's decoder). ``zlib.compress`` releases the GIL,
 so a figure is compressed on a thread while the next one is drawn
-(:class:`cutctl.report.raster.PngWriter`). Base layer: numpy, the standard library and
+(:class:`cutctl.report.plots.FigureWriter`; matplotlib's Agg buffer, encoded here:
+:func:`cutctl.plotting.save_figure`). Base layer: numpy, the standard library and
 :mod:`cutctl.files` (:func:`save_png`).
 """
 

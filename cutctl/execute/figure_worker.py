@@ -22,7 +22,10 @@ only.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import os
+import sys
+import threading
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -34,11 +37,45 @@ SHARES = (("blade_pose", "force"), ("tracking_error", "joints", "margins"))
 
 
 def _prepare() -> bool:
-    """In the child, at once: matplotlib imported, the fonts and the plotter warmed up."""
+    """In the child, at once: matplotlib imported, the fonts and the plotter warmed up,
+    at :data:`PREPARATION_NICENESS` while the parent runs the pipeline; the drawing
+    itself then runs at the parent's priority (:func:`_at_preparation_priority`)."""
     from cutctl.report.plots import warm_up
 
-    warm_up()
+    _at_preparation_priority(warm_up)
     return True
+
+
+def _at_preparation_priority(function: Callable[[], None]) -> None:
+    """Run ``function`` niced by :data:`PREPARATION_NICENESS` more than the caller, the
+    caller's priority kept.
+
+    On Linux a nice value belongs to a thread (``setpriority(PRIO_PROCESS, tid)``), so
+    ``function`` runs on a thread of its own niced so, and this one waits: the child's
+    preparation yields to the parent's pipeline, and its drawing, once the log exists
+    and the parent only waits, does not (an unprivileged process cannot lower its nice
+    value again; niced, the drawing starved behind a loaded machine's other processes
+    past the parent's answer timeout). Elsewhere ``function`` runs here, un-niced.
+    """
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            thread_id = threading.get_native_id()
+            niceness = os.getpriority(os.PRIO_PROCESS, thread_id) + PREPARATION_NICENESS
+            os.setpriority(os.PRIO_PROCESS, thread_id, min(niceness, 19))
+            function()
+        except BaseException as exc:  # raised again by the caller's thread
+            errors.append(exc)
+
+    if not sys.platform.startswith("linux"):
+        function()
+        return
+    thread = threading.Thread(target=run, name="cutctl-figure-preparation", daemon=True)
+    thread.start()
+    thread.join()
+    if errors:
+        raise errors[0]
 
 
 def _draw(state: bool, payload: tuple[dict[str, Any], str, dict[str, Any] | None, str,
@@ -57,7 +94,7 @@ class FigureWorker:
     (:data:`SHARES`)."""
 
     def __init__(self) -> None:
-        self._workers = [Worker(name, _prepare, _draw, None, niceness=PREPARATION_NICENESS)
+        self._workers = [Worker(name, _prepare, _draw, None)  # niced to prepare only
                          for name in ("figure worker", "second figure worker")]
 
     @property

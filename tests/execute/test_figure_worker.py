@@ -4,6 +4,9 @@ tests/execute/test_keyframe_worker.py, on the same cutctl.execute.worker.Worker)
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +15,8 @@ import pytest
 from PIL import Image
 
 import cutctl.report.plots
-from cutctl.execute.figure_worker import FigureWorker
+from cutctl.execute.figure_worker import FigureWorker, _at_preparation_priority
+from cutctl.execute.worker import PREPARATION_NICENESS
 from cutctl.report.plots import PLOT_FILES, plot_execution, plot_files
 from tests.report.helpers import synthetic_log
 
@@ -61,3 +65,21 @@ def test_an_exception_in_the_worker_is_raised_in_the_parent(
     assert any("in the figure worker" in note for note in caught.value.__notes__)
     worker.close()
     assert not any(p.is_alive() for p in worker.processes) and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread nice: Linux")
+def test_only_the_preparation_is_niced() -> None:
+    """The warm-up runs PREPARATION_NICENESS nicer than the child, the drawing at the
+    child's (the parent's) priority: niced, it starved behind a loaded machine."""
+    seen: list[int] = []
+    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    _at_preparation_priority(
+        lambda: seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id())))
+    assert seen == [min(before + PREPARATION_NICENESS, 19)]
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before
+
+    def fails() -> None:
+        raise KeyError("warm-up")
+
+    with pytest.raises(KeyError, match="warm-up"):
+        _at_preparation_priority(fails)
