@@ -36,13 +36,13 @@ from cutctl.execute.worker import PREPARATION_NICENESS, Worker
 SHARES = (("blade_pose", "force"), ("tracking_error", "joints", "margins"))
 
 
-def _prepare() -> bool:
+def _prepare(names: tuple[str, ...]) -> bool:
     """In the child, at once: matplotlib imported, the fonts and the plotter warmed up,
     at :data:`PREPARATION_NICENESS` while the parent runs the pipeline; the drawing
     itself then runs at the parent's priority (:func:`_at_preparation_priority`)."""
     from cutctl.report.plots import warm_up
 
-    _at_preparation_priority(warm_up)
+    _at_preparation_priority(lambda: warm_up(names))  # its share's figures laid out
     return True
 
 
@@ -94,8 +94,9 @@ class FigureWorker:
     (:data:`SHARES`)."""
 
     def __init__(self) -> None:
-        self._workers = [Worker(name, _prepare, _draw, None)  # niced to prepare only
-                         for name in ("figure worker", "second figure worker")]
+        self._workers = [Worker(name, _prepare, _draw, None, (share,))  # niced to prepare
+                         for name, share in zip(("figure worker", "second figure worker"),
+                                                SHARES, strict=True)]
 
     @property
     def processes(self) -> tuple[Any, ...]:

@@ -72,11 +72,11 @@ def _new_layout(name: str) -> tuple[Any, Any]:
     return figure, figure.subplots(rows, columns, sharex=True, squeeze=True)
 
 
-def lay_out_ahead() -> None:
-    """Make the five figures' axes now (~a quarter of drawing them: the tick and text
-    artists of every axis), to be drawn into by the next :func:`plot_execution` of
+def lay_out_ahead(names: Collection[str] = PLOT_NAMES) -> None:
+    """Make the axes of the figures ``names`` (of :data:`PLOT_NAMES`) now (the tick and
+    text artists of every axis), to be drawn into by the next :func:`plot_execution` of
     this process. For the figure worker, while the run goes on."""
-    for name in PLOT_NAMES:
+    for name in names:
         if name not in _FIGURES or not _FIGURES[name][2]:
             _FIGURES[name] = (*_new_layout(name), True)
 
@@ -325,11 +325,11 @@ def _plot_margins(log: Mapping[str, np.ndarray], s: slice, t: np.ndarray,
     return writer.submit(fig, out_dir, "margins")
 
 
-def warm_up() -> None:
+def warm_up(names: Collection[str] = PLOT_NAMES) -> None:
     """Import matplotlib and load what the first figure would: the fonts at every size
     the figures use, the text layout, the mathtext parser (a log axis' 10^k labels), one
     small figure with each kind of artist (dashes, a span, a log axis, a legend) drawn
-    into memory and encoded (:mod:`cutctl.png`), then the five figures laid out
+    into memory and encoded (:mod:`cutctl.png`), then the figures ``names`` laid out
     (:func:`lay_out_ahead`); writes nothing. For :mod:`cutctl.execute.figure_worker`,
     which calls it while the run goes on."""
     from cutctl.png import encode_png
@@ -347,4 +347,4 @@ def warm_up() -> None:
     bottom.set_xlabel("t [s]")
     figure.subplots_adjust(left=0.09, right=0.98, top=0.94, bottom=0.08, hspace=0.1)
     encode_png(render_rgb(figure))
-    lay_out_ahead()
+    lay_out_ahead(names)
