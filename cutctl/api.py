@@ -240,6 +240,15 @@ def execute_options(options: ExecuteOptions | None = None, **fields: Any) -> Exe
     return options
 
 
+def _figure_format(figures: str) -> None:
+    """Refuse a figure format other than :data:`cutctl.plotting.FIGURE_FORMATS`."""
+    from cutctl.plotting import FIGURE_FORMATS
+
+    if figures not in FIGURE_FORMATS:
+        raise InputError(f"figures must be one of {', '.join(FIGURE_FORMATS)}, "
+                         f"got {figures!r}")
+
+
 def _out_dir(out: PathLike | None) -> Path | None:
     if out is None:
         return None
@@ -259,7 +268,8 @@ def _written_log(result: ExecutionResult) -> dict[str, np.ndarray]:
 
 def check(trajectory: TrajectoryLike, *, robot_model: str | None = None,
           scene: PathLike | None = None, out: PathLike | None = None, plots: bool = True,
-          always_log: bool = False, options: ExecuteOptions | None = None,
+          figures: str = "png", always_log: bool = False,
+          options: ExecuteOptions | None = None,
           **option_fields: Any) -> CheckResult:
     """Every check ``execute`` makes before motion, without simulating (``cutctl check``).
 
@@ -274,6 +284,7 @@ def check(trajectory: TrajectoryLike, *, robot_model: str | None = None,
         out: Folder for report.json (None: write nothing). The IK log and its plots
             are written too when refused or with ``always_log``.
         plots: Draw the plots with a written log.
+        figures: The figures' format: "png", "pdf" or "svg" (:mod:`cutctl.plotting`).
         always_log: Write the log (and plots) when the check passes too.
         options: Execution options (:class:`cutctl.execute.pipeline.ExecuteOptions`).
         **option_fields: ExecuteOptions fields replacing ``options``' (e.g.
@@ -290,6 +301,7 @@ def check(trajectory: TrajectoryLike, *, robot_model: str | None = None,
     if robot_model is not None:
         option_fields["robot_model"] = robot_model
     opts = execute_options(options, **option_fields)
+    _figure_format(figures)
     out_dir = _out_dir(out)
     from cutctl.execute.check import load_placed_panda
     from cutctl.execute.pipeline import ExecutionResult, check_trajectory
@@ -310,7 +322,7 @@ def check(trajectory: TrajectoryLike, *, robot_model: str | None = None,
                 write_outputs(ExecutionResult(result.ok, result.report, {}, result.timed),
                               out_dir, plots=False)
             else:
-                write_outputs(result, out_dir, plots=plots)
+                write_outputs(result, out_dir, plots=plots, figure_format=figures)
             timing = result.report.setdefault("timing", {})
             timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - outputs_start
             timing["command_wall_s"] = time.perf_counter() - start
@@ -325,7 +337,8 @@ def check(trajectory: TrajectoryLike, *, robot_model: str | None = None,
 
 def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
             realism: str | None = None, scene: PathLike | None = None, plots: bool = True,
-            video: bool = False, quiet: bool = True, robot: RobotFactory | None = None,
+            figures: str = "png", video: bool = False, quiet: bool = True,
+            robot: RobotFactory | None = None,
             options: ExecuteOptions | None = None, **option_fields: Any) -> Run:
     """Plan, IK, check and execute a trajectory (``cutctl execute``).
 
@@ -339,6 +352,7 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
         realism: "lab" or "ideal" (None: ``options``' own, "lab").
         scene: Scene TOML placing the phantom (None: ``robots/scene.toml``).
         plots: Draw the figures and the keyframe strip (with ``out``).
+        figures: The figures' format: "png", "pdf" or "svg" (:mod:`cutctl.plotting`).
         video: Also render ``out``/excision.mp4 (needs OpenGL and ffmpeg).
         quiet: No progress bar and no rendering messages.
         robot: A robot in place of the simulation (:data:`RobotFactory`); no MuJoCo
@@ -368,9 +382,10 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
 
         option_fields["progress"] = sys.stderr.isatty()
     opts = execute_options(options, **option_fields)
+    _figure_format(figures)
     from cutctl.execute.check import load_placed_panda, load_scene_file
 
-    keyframes = figures = None
+    keyframes = figure_worker = None
     try:  # bad input or a refusal from here on: stop the children first
         # A bad scene file: InputError, nothing written. On a robot no MuJoCo scene.
         scene_model = None
@@ -385,18 +400,18 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
             from cutctl.execute.keyframe_worker import KeyframeWorker
 
             keyframes = KeyframeWorker(scene_model.config)  # no GL here before the fork
-            figures = FigureWorker()
+            figure_worker = FigureWorker()
         out_dir = _out_dir(out)
-        if out_dir is not None:
-            from cutctl.files import require_writable_dir
-
-            require_writable_dir(out_dir, f"--out {out_dir}")  # now, not after the run
         if video:
             if out_dir is None:
                 raise InputError("video needs an output folder (out=)")
             from cutctl.render.command import require_gl
 
-            require_gl()  # no OpenGL: refuse now, not after the simulation
+            require_gl()  # no OpenGL: refuse now (before out is made), not after the run
+        if out_dir is not None:
+            from cutctl.files import require_writable_dir
+
+            require_writable_dir(out_dir, f"--out {out_dir}")  # now, not after the run
         from cutctl.execute.pipeline import execute_trajectory
 
         executor = None
@@ -407,12 +422,12 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
         if path is not None:
             result.report["trajectory"]["path"] = path
     except BaseException:
-        for worker in (figures, keyframes):
+        for worker in (figure_worker, keyframes):
             if worker is not None:
                 worker.close()
         raise
     if out_dir is not None:
-        _write_run(result, out_dir, plots, keyframes, figures, start)
+        _write_run(result, out_dir, plots, figures, keyframes, figure_worker, start)
         if video and "q_ref" in result.log:
             from cutctl.render.command import render_after_execute
 
@@ -420,14 +435,16 @@ def execute(trajectory: TrajectoryLike, out: PathLike | None = None, *,
     return Run(result.report, _written_log(result), out_dir)
 
 
-def _write_run(result: ExecutionResult, out_dir: Path, plots: bool, keyframes: Any,
-               figures: Any, start: float) -> None:
-    """log.npz, the plots, the strip and report.json (with the command's wall time)."""
+def _write_run(result: ExecutionResult, out_dir: Path, plots: bool, figure_format: str,
+               keyframes: Any, figure_worker: Any, start: float) -> None:
+    """log.npz, the plots (in ``figure_format``), the strip and report.json (with the
+    command's wall time)."""
     from cutctl.execute.outputs import write_outputs
     from cutctl.files import save_json_atomic
 
     plots_start = time.perf_counter()
-    write_outputs(result, out_dir, plots=plots, keyframes=keyframes, figures=figures)
+    write_outputs(result, out_dir, plots=plots, keyframes=keyframes, figures=figure_worker,
+                  figure_format=figure_format)
     total = time.perf_counter() - start
     timing = result.report.setdefault("timing", {})
     timing.setdefault("stages", {})["outputs_s"] = time.perf_counter() - plots_start
@@ -561,6 +578,7 @@ def _require_chain() -> None:
 def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
        target: float | None = None, seed: int = 0, epsilon: float = 2.0,
        noise: float | None = None, resume: bool = False, plots: bool = True,
+       figures: str = "png",
        on_record: Callable[[JournalRecord, int], None] | None = None,
        robot_trial: Callable[[Any], Any] | None = None, **trial: Any) -> Study:
     """Bayesian optimisation of rho in [1, 10] for a force objective (``cutctl bo``).
@@ -581,6 +599,7 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
             default).
         resume: Continue the run journaled in ``out``.
         plots: Draw the figures.
+        figures: The figures' format: "png", "pdf" or "svg".
         on_record: Called with (record, total) after each evaluation.
         robot_trial: Makes the trial that runs on a Franka from the trial settings
             (``cutctl.optimise.robot.RobotTrial``: one ``cutctl execute --robot`` per
@@ -602,6 +621,7 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
     from cutctl.optimise.provenance import input_digests
 
     spec = parse_objective(objective, target=target)
+    _figure_format(figures)
     noise = NOISE_VARIANCE if noise is None else noise
     if not math.isfinite(epsilon):
         raise InputError(f"--epsilon {epsilon} is not finite")
@@ -623,7 +643,7 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
     written = write_bo_outputs(out, result, settings, spec,
                                extra={"trial": trials.to_json(), "realism": trials.realism,
                                       "journal": str(journal)},
-                               plot=plots)
+                               plot=plots, figure_format=figures)
     return Study(list(result.records), Path(out), written, result=result,
                  bo_settings=settings)
 
@@ -631,7 +651,7 @@ def bo(objective: str, iterations: int = 6, out: PathLike = "bo_out", *,
 def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
           out: PathLike = "sweep_out", *,
           workers: int | None = None, ray: str | None = None, resume: bool = False,
-          plots: bool = True, progress: bool = False,
+          plots: bool = True, figures: str = "png", progress: bool = False,
           robot_trial: Callable[[Any], Any] | None = None, **trial: Any) -> Study:
     """Trials over a rho grid x seeds 0..seeds-1, Pearson r of rho against each feature
     (``cutctl sweep``).
@@ -645,6 +665,7 @@ def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
         ray: "local" or a Ray cluster's address to run on Ray (None: a process pool).
         resume: Skip the trials already journaled in ``out``.
         plots: Draw the figure.
+        figures: The figure's format: "png", "pdf" or "svg".
         progress: Show a progress bar.
         robot_trial: Makes the trial that runs on a Franka from the trial settings (as
             in :func:`bo`); the trials then run one at a time in this process.
@@ -665,6 +686,7 @@ def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
         if rhos.size == 0:
             raise InputError("sweep: no rho values given")
     make_tasks(rhos, seeds)  # checks seeds
+    _figure_format(figures)
     if workers is not None and workers < 1:
         raise InputError(f"--workers must be at least 1, got {workers}")
     backend = "pool"
@@ -684,5 +706,6 @@ def sweep(rho: str | float | Sequence[float] = "1:10:19", seeds: int = 5,
                             ray_address=(ray or "local").strip(), resume=resume,
                             progress=progress)
     reference = _plot_reference() if plots else None
-    table, written = write_sweep_outputs(out, records, reference, plot=plots)
+    table, written = write_sweep_outputs(out, records, reference, plot=plots,
+                                         figure_format=figures)
     return Study(list(records), Path(out), written, correlations=table)

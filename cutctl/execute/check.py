@@ -146,6 +146,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--plots", action="store_true",
                         help="also write the IK log and plots when the check passes")
     parser.add_argument("--no-plots", action="store_true", help="never draw plots")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no summary")
     parser.set_defaults(func=run_check)
 
@@ -157,6 +160,7 @@ def run_check(args: argparse.Namespace) -> int:
 
     result = check(args.trajectory, robot_model=args.robot_model, scene=args.scene,
                    out=args.out, plots=not args.no_plots, always_log=args.plots,
+                   figures=args.figures,
                    **planning_options(args))
     if not args.quiet:
         from cutctl.report.summary import summarise_execution

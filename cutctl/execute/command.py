@@ -41,7 +41,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         help="tissue configuration in place of robots/tissue.toml (e.g. "
                              "written by cutctl calibrate)")
     parser.add_argument("--no-plots", action="store_true",
-                        help="skip the PNG plots and the keyframe strip")
+                        help="skip the figures and the keyframe strip")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(parser)
     parser.add_argument("--video", action="store_true",
                         help="also render DIR/excision.mp4 once the run ends (cutctl render)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -69,7 +72,8 @@ def run_execute(args: argparse.Namespace) -> int:
                                        options.gains.damping_ratio)
 
     run = execute(args.trajectory, args.out, realism=args.realism, scene=args.scene,
-                  plots=not args.no_plots, video=args.video, quiet=args.quiet, robot=robot,
+                  plots=not args.no_plots, figures=args.figures, video=args.video,
+                  quiet=args.quiet, robot=robot,
                   tissue=args.tissue, noise_seed=args.noise_seed,
                   tissue_config=(None if args.tissue_config is None
                                  else str(args.tissue_config)),

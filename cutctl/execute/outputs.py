@@ -1,4 +1,8 @@
-"""Write an execution's outputs: ``log.npz``, ``report.json`` and plots, atomically."""
+"""Write an execution's outputs: ``log.npz``, ``report.json`` and plots, atomically.
+
+The figures are PNG, PDF or SVG (``figure_format``, :data:`cutctl.plotting.FIGURE_FORMATS`);
+a figure of an earlier run in any format that this run does not rewrite is removed.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,8 @@ import numpy as np
 
 from cutctl.errors import RenderError, WorkerDied
 from cutctl.files import remove_temporaries, save_json_atomic, save_npz_atomic
-from cutctl.report.plots import PLOT_FILES
+from cutctl.plotting import FIGURE_FORMATS
+from cutctl.report.plots import plot_files
 
 if TYPE_CHECKING:
     from cutctl.execute.figure_worker import FigureWorker
@@ -42,6 +47,8 @@ def log_arrays(log: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {}
     keys = (*LOG_KEYS, *MARGIN_LOG_KEYS, *APPROACH_LOG_KEYS, *FT_LOG_KEYS)
     return {k: log[k] for k in keys if k in log}
+# The execution figures' files in every format (for temporaries and stale files).
+ALL_PLOT_FILES = tuple(name for fmt in FIGURE_FORMATS for name in plot_files(fmt))
 
 
 def refusal_marks(report: dict) -> dict | None:  # type: ignore[type-arg]
@@ -85,19 +92,21 @@ def _keyframes(result: ExecutionResult, out_dir: Path,
         stages = timing.setdefault("stages", {})
         stages["keyframes_s"] = answer.seconds
         stages["keyframes_ahead_s"] = answer.ahead_seconds
-    return [answer.path]
+    return [answer.result]
 
 
 def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                   keyframes: KeyframeWorker | None = None,
-                  figures: FigureWorker | None = None) -> list[Path]:
+                  figures: FigureWorker | None = None,
+                  figure_format: str = "png") -> list[Path]:
     """Write the log, the plots and the report into ``out_dir``.
 
     With ``keyframes`` (:class:`cutctl.execute.keyframe_worker.KeyframeWorker`, forked
     by the caller with the run's scene before the execution) the strip is rendered by
     that process, its renderer ready; with ``figures``
     (:class:`cutctl.execute.figure_worker.FigureWorker`) the five figures are drawn by
-    that one, warm; this waits for both before writing the report. What a worker
+    that one, warm; this waits for both before writing the report. ``figure_format``:
+    png, pdf or svg (:data:`cutctl.plotting.FIGURE_FORMATS`; the strip stays a PNG). What a worker
     writes is what is drawn here without it. A worker given nothing to do (no plots, or
     no log) is stopped.
 
@@ -114,9 +123,7 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
         if "q_ref" in result.log:
             refusal = refusal_marks(result.report)
             if plots and figures is not None:
-                from cutctl.report.plots import PLOT_STRIDE
-
-                figures.submit(result.log, out_dir, refusal, stride=PLOT_STRIDE)
+                figures.submit(result.log, out_dir, refusal, figure_format)
             save_npz_atomic(out_dir / "log.npz", log_arrays(result.log))
             written.append(out_dir / "log.npz")
             if plots and keyframes is not None:  # after the log: it is kept whatever fails
@@ -135,7 +142,8 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
                 if drawn is None:
                     from cutctl.report.plots import plot_execution
 
-                    drawn = plot_execution(result.log, out_dir, refusal=refusal)
+                    drawn = plot_execution(result.log, out_dir, refusal=refusal,
+                                           fmt=figure_format)
                 written.extend(drawn)
                 written.extend(_keyframes(result, out_dir, keyframes))
     finally:
@@ -143,9 +151,9 @@ def write_outputs(result: ExecutionResult, out_dir: Path, plots: bool = True,
             if worker is not None:
                 worker.close()
         if figures is not None or keyframes is not None:  # a worker killed mid-write
-            remove_temporaries(out_dir, (*PLOT_FILES, KEYFRAMES_FILE))
+            remove_temporaries(out_dir, (*ALL_PLOT_FILES, KEYFRAMES_FILE))
     for stale in (out_dir / "log.npz", out_dir / KEYFRAMES_FILE,
-                  *(out_dir / name for name in PLOT_FILES)):
+                  *(out_dir / name for name in ALL_PLOT_FILES)):
         if stale not in written:
             stale.unlink(missing_ok=True)
     save_json_atomic(out_dir / "report.json", result.report)

@@ -70,6 +70,9 @@ def register(subparsers: Any) -> None:
     bo.add_argument("--resume", action="store_true",
                     help="continue the run journaled in --out without repeating evaluations")
     bo.add_argument("--no-plots", action="store_true", help="skip the figures")
+    from cutctl.plotting import add_figures_argument
+
+    add_figures_argument(bo)
     bo.set_defaults(func=bo_command)
 
     sweep = subparsers.add_parser(
@@ -91,6 +94,7 @@ def register(subparsers: Any) -> None:
     sweep.add_argument("--resume", action="store_true",
                        help="skip trials already in the journal in --out")
     sweep.add_argument("--no-plots", action="store_true", help="skip the figure")
+    add_figures_argument(sweep)
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.set_defaults(func=sweep_command)
 
@@ -158,7 +162,8 @@ def bo_command(args: argparse.Namespace) -> int:
 
     study = api.bo(args.objective, args.iterations, args.out, target=args.target,
                    seed=args.seed, epsilon=args.epsilon, noise=args.noise,
-                   resume=args.resume, plots=not args.no_plots, on_record=report,
+                   resume=args.resume, plots=not args.no_plots, figures=args.figures,
+                   on_record=report,
                    robot_trial=_robot_factory(args, precheck=False),  # BO screens candidates
                    **_trial_options(args))
     assert study.result is not None and study.bo_settings is not None
@@ -207,7 +212,7 @@ def sweep_command(args: argparse.Namespace) -> int:
 
     check_robot_trial_arguments(args, "sweep")
     study = api.sweep(args.rho, args.seeds, args.out, workers=args.workers, ray=args.ray,
-                      resume=args.resume, plots=not args.no_plots,
+                      resume=args.resume, plots=not args.no_plots, figures=args.figures,
                       progress=not args.no_progress,
                       robot_trial=_robot_factory(args, precheck=True),
                       **_trial_options(args))

@@ -28,7 +28,7 @@ from cutctl.errors import RenderError
 from cutctl.execute.keyframe_worker import KeyframeWorker, gl_driver_loaded
 from cutctl.execute.outputs import write_outputs
 from cutctl.files import atomic_path
-from cutctl.render.keyframes import recorded_placement, scene_geometry
+from cutctl.render.keyframes import scene_geometry
 from cutctl.render.replay import replay_from_log
 from cutctl.robot.config import load_scene_config
 from tests.report.helpers import synthetic_log
@@ -57,19 +57,24 @@ def _in_a_fork(function: Any, *args: Any) -> None:
 def _section(config: Any) -> dict[str, Any]:
     """report.json's ``scene`` for a placement (cutctl.execute.pipeline's)."""
     return {"file": config.source, "phantom_position_m": config.phantom_position.tolist(),
-            "phantom_yaw_deg": float(np.degrees(config.phantom_yaw))}
+            "phantom_yaw_deg": float(np.degrees(config.phantom_yaw)),
+            "phantom_yaw_rad": float(config.phantom_yaw)}
 
 
 YAWED = replace(load_scene_config(), phantom_yaw=float(np.radians(-24.0)))  # an ulp moves
 
 
 def test_the_prepared_placement_is_the_one_the_replay_reads_back() -> None:
-    """The worker prepares the scene the strip of the run's replay is drawn in (else it
-    would rebuild): through report.json's degrees this yaw moves by an ulp."""
+    """The worker prepares the run's scene, the one the strip of the run's replay is
+    drawn in (else it would rebuild): report.json records the yaw in radians, exactly;
+    through its degrees alone (a report of an older run) this yaw moves by an ulp."""
     replay = replay_from_log(_log(), {"scene": _section(YAWED)}, path="log")
-    geometry = scene_geometry(recorded_placement(YAWED))
-    assert geometry == scene_geometry(replay.scene_config)
-    assert geometry != scene_geometry(YAWED)
+    assert scene_geometry(replay.scene_config) == scene_geometry(YAWED)
+    old = {k: v for k, v in _section(YAWED).items() if k != "phantom_yaw_rad"}
+    older = replay_from_log(_log(), {"scene": old}, path="log")
+    assert scene_geometry(older.scene_config) != scene_geometry(YAWED)
+    assert np.allclose(scene_geometry(older.scene_config), scene_geometry(YAWED),
+                       rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(("prepared", "recorded"), [
@@ -86,13 +91,13 @@ def test_the_strip_equals_the_in_process_strip_of_the_runs_scene(
     worker.submit(replay, tmp_path / "worker.png")
     answer = worker.collect()
     worker.close()
-    assert answer.path == tmp_path / "worker.png" and answer.ahead_seconds > 0
+    assert answer.result == tmp_path / "worker.png" and answer.ahead_seconds > 0
     _in_a_fork(cutctl.render.keyframes.write_keyframes, replay, tmp_path / "here.png")
-    np.testing.assert_array_equal(_pixels(answer.path), _pixels(tmp_path / "here.png"))
+    np.testing.assert_array_equal(_pixels(answer.result), _pixels(tmp_path / "here.png"))
     if recorded is None:  # the prepared scene's strip would differ: the test can fail
         _in_a_fork(cutctl.render.keyframes.write_keyframes,
                    replace(replay, scene_config=prepared), tmp_path / "other.png")
-        assert not np.array_equal(_pixels(answer.path), _pixels(tmp_path / "other.png"))
+        assert not np.array_equal(_pixels(answer.result), _pixels(tmp_path / "other.png"))
 
 
 def test_write_outputs_with_a_worker_writes_what_it_writes_without(
@@ -195,7 +200,7 @@ def test_outputs_survive_dying_workers(tmp_path: Path, monkeypatch: pytest.Monke
         ["log.npz", "report.json", *PLOT_FILES])
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("exit code 3" in line for line in err)
-    assert not keyframes.process.is_alive() and not figures.process.is_alive()
+    assert not keyframes.process.is_alive() and not any(p.is_alive() for p in figures.processes)
 
 
 def test_an_unused_worker_is_stopped_and_collect_needs_a_submit() -> None:
