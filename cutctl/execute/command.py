@@ -118,8 +118,9 @@ def run_execute(args: argparse.Namespace) -> int:
         if args.robot is not None:  # a Franka over the FCI instead of the simulation
             from cutctl.fci.cli import make_robot_executor
 
-            executor, panda = make_robot_executor(args, panda, options.gains.bandwidth_hz,
-                                                  options.gains.damping_ratio)
+            # The robot's law has its own gains (cutctl.fci.control: a delay margin for
+            # the FCI), not the simulation's.
+            executor, panda = make_robot_executor(args, panda)
         result = execute_trajectory(trajectory, options, panda=panda, scene=scene,
                                     placement=panda.scene, executor=executor)
         result.report["trajectory"]["path"] = str(args.trajectory)

@@ -50,7 +50,7 @@ from cutctl.fci.connection import (
     one_line,
     realtime_refusal,
 )
-from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
+from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw, margin_report
 from cutctl.fci.payload import (
     CollisionThresholds,
     flange_to_stiffness,
@@ -201,6 +201,9 @@ class FciExecutor:
             if settings.control == "position":
                 robot.set_joint_impedance(list(JOINT_IMPEDANCE))
             model = robot.load_model() if settings.control == "torque" else None
+            # The gains and their delay margins at the start configuration (report).
+            margins = (margin_report(settings.gains, np.reshape(model.mass(state), (7, 7)))
+                       if model is not None else None)
         except Exception as exc:
             raise ExecutionRefused(f"robot {self.host} refused its configuration: "
                                    f"{one_line(exc)}; nothing moved",
@@ -250,7 +253,8 @@ class FciExecutor:
 
         record = self._record(session, reference, n_approach, stiffness_frame)
         torque_report = ({"saturated_ticks": law.saturated_ticks,
-                          "rate_limited_ticks": law.rate_limited_ticks}
+                          "rate_limited_ticks": law.rate_limited_ticks,
+                          "rate_limit_base": "tau_J_d", "law": margins}
                          if settings.control == "torque" else None)
         record.torque_saturated = bool(torque_report and torque_report["saturated_ticks"])
         record.report["fci"] = self._report(session, approach, n_approach, payload,
@@ -335,7 +339,7 @@ class FciExecutor:
             coriolis[:] = model.coriolis(state)
             tm1 = clock()
             tau = law.compute(mass_matrix, coriolis, log_q[k], log_qd[k], q_cmd[k], qd_cmd[k],
-                              qdd_cmd[k])
+                              qdd_cmd[k], log_tau_d[k])  # rate limit from tau_J_d
             log_command[k] = tau
             command = torques(tau.tolist())
             if k == last:
@@ -371,13 +375,13 @@ class FciExecutor:
         extra = {"command_success_rate": session.success_rate[excision].copy()}
         torque_mode = self.settings.control == "torque"
         if torque_mode:
-            # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
-            # by the law), each step over the robot's own period before it (a lost cycle:
-            # 2 ms). tau_J_d as read back is kept too: sampled at the reads, it can hold
-            # two command steps in one reported period under load. The law caps each step
-            # at RATE_MARGIN * limit * 1 ms and the period is >= 1 ms, so this ratio is
-            # <= 0.95 by construction: the check guards the law's limiter (a changed margin
-            # or period, a bypass), not what the robot received (a lost command packet).
+            # The FCI's torque-rate condition binds the commands cutctl sends, each step
+            # over the robot's own period before it (a lost cycle: 2 ms). The law limits
+            # each command's step from the robot's tau_J_d (libfranka's limitRate), not
+            # from its own last command, so this check is not met by construction: a
+            # command that never reached the robot (tau_J_d one command behind) lets the
+            # next differ from the one before by up to twice the limit, and that shows
+            # here. tau_J_d as read back is kept too.
             extra["tau_desired"] = session.tau_command[excision].copy()
             extra["tau_J_d"] = session.tau_desired[excision].copy()
             extra["robot_dt"] = session.robot_dt[excision].copy()
@@ -395,7 +399,7 @@ class FciExecutor:
             extra=extra, report={"torque_rate_binds": torque_mode})
 
     def _report(self, session: _Session, approach: JointReference, n_approach: int,
-                payload: Any, torque_report: dict[str, int] | None,
+                payload: Any, torque_report: dict[str, Any] | None,
                 fault: tuple[str, dict[str, Any]] | None) -> dict[str, Any]:
         """The report's ``execution.fci`` section: the robot's own figures."""
         ticks = session.ticks

@@ -1,5 +1,5 @@
 """fci parts that need no robot: refusals before connecting, FR3 limits, payload and
-wrench frames, the torque-mode law, the approach."""
+wrench frames, the approach (the torque-mode law: test_fci_control)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,6 @@ from cutctl.cli import main
 from cutctl.errors import ExecutionFault, ExecutionRefused, LimitViolation
 from cutctl.fci import connection
 from cutctl.fci.approach import ApproachSettings, check_approach, plan_approach
-from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
 from cutctl.fci.payload import (
     FLANGE_FRAME,
     flange_to_hand,
@@ -191,44 +190,6 @@ def test_external_wrench_round_trips_from_the_stiffness_frame_to_the_blade_frame
     force, torque = wrench_at_mount_in_blade(panda, q, wrench_base, flange_stiffness)
     np.testing.assert_allclose(force, force_b, atol=1e-12)
     np.testing.assert_allclose(torque, torque_b, atol=1e-12)
-
-
-def test_torque_law_closes_a_critically_damped_loop_at_its_bandwidth() -> None:
-    """On a rigid plant M qdd = tau - c (gravity compensated) the error obeys
-    e'' + 2 zeta w e' + w^2 e = 0: from e0 at rest, e(t) = e0 (1 + w t) exp(-w t)."""
-    rng = np.random.default_rng(2)
-    a = rng.normal(size=(7, 7))
-    mass = 0.05 * a @ a.T + 0.5 * np.eye(7)  # SPD [kg m^2], torques under the limits
-    coriolis = rng.normal(size=7) * 0.1
-    gains = ImpedanceLawGains(bandwidth_hz=5.0, damping_ratio=1.0)
-    law = TorqueImpedanceLaw(gains, PANDA, dt=1e-4)
-    law.step_max[:] = np.inf
-    q, qd = np.full(7, 0.01), np.zeros(7)
-    zero = np.zeros(7)
-    law.previous[:] = law.compute(mass, coriolis, q, qd, zero, zero, zero)
-    omega = 2 * np.pi * gains.bandwidth_hz
-    dt, steps = 1e-4, 1000
-    for _ in range(steps):  # semi-implicit Euler at 10 kHz
-        tau = law.compute(mass, coriolis, q, qd, zero, zero, zero)
-        qd = qd + dt * np.linalg.solve(mass, tau - coriolis)
-        q = q + dt * qd
-    t = steps * dt
-    expected = 0.01 * (1 + omega * t) * np.exp(-omega * t)
-    np.testing.assert_allclose(q, expected, rtol=0.03)
-    assert law.saturated_ticks == 0
-
-
-def test_torque_law_saturates_and_rate_limits_its_command() -> None:
-    law = TorqueImpedanceLaw(ImpedanceLawGains(), FR3)
-    zero = np.zeros(7)
-    far = np.full(7, 1.0)  # 1 rad off: a huge command
-    tau = law.compute(np.eye(7), zero, zero, zero, far, zero, zero).copy()
-    assert law.rate_limited_ticks == 1
-    np.testing.assert_allclose(np.abs(tau), 0.95 * 1000.0 * 1e-3)  # one tick of rate
-    for _ in range(200):
-        tau = law.compute(np.eye(7), zero, zero, zero, far, zero, zero).copy()
-    assert law.saturated_ticks > 0
-    assert np.all(np.abs(tau) <= np.asarray(FR3.tau_max) + 1e-12)
 
 
 def test_approach_is_rest_to_rest_slow_and_checked() -> None:
