@@ -43,6 +43,9 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--no-realtime", action="store_true",
                        help="let libfranka run without real-time scheduling (simulators, "
                             "kernels without PREEMPT_RT)")
+    # Tests only (tests/fci against franka-sim): a command that breaks a velocity limit.
+    group.add_argument("--test-break-velocity-limit", action="store_true",
+                       help=argparse.SUPPRESS)
 
 
 def check_robot_arguments(args: argparse.Namespace, stdin: Any = None) -> None:
@@ -100,6 +103,8 @@ def make_robot_executor(args: argparse.Namespace, panda: PandaModel | None,
     gains = ImpedanceLawGains()
     gains = replace(gains, bandwidth_hz=bandwidth_hz or gains.bandwidth_hz,
                     damping_ratio=damping_ratio or gains.damping_ratio)
-    settings = FciSettings(control=args.control, realtime=not args.no_realtime, gains=gains)
+    breaking = getattr(args, "test_break_velocity_limit", False)  # tests only
+    settings = FciSettings(control=args.control, realtime=not args.no_realtime, gains=gains,
+                           break_velocity_limit=breaking)
     confirm = None if args.yes else prompt_confirmation
     return FciExecutor(args.robot, panda, settings, confirm), panda

@@ -19,15 +19,15 @@ home (the wrist's are the rotors'). Wrist: M_77 = 1e-4 kg m^2 at home (M_55, M_6
 0.03) against 0.076 (0.11) with the rotor, so at 5-10 Hz joint 7's stiffness is 0.1-0.4
 N m/rad and joints 5-6's 30-120, and the joints' Coulomb friction (0.25-0.76 N m in
 franka-sim's Menagerie FR3) holds them 15-30 mrad off: the 19-34 mm blade drift. At 20 Hz
-the same law's proximal modes carry 13-24 kN m/rad on joints 2 and 4 and run away on
+the same law's proximal modes carry 13-40 kN m/rad on joints 4 and 2 and run away on
 franka-sim within 0.2-0.5 s (a pylibfranka probe tracking 0.1 rad at 0.5 Hz on joint 4:
-tau_J_range_violation after 0.32 s). The linear sampled model below, with M and M_p of the FR3 at home, Coulomb
-friction, the rate limiter and 1-4 ticks of (random) delay, does NOT reproduce that
-runaway (it predicts the old law stable to 4 ticks), so its mechanism on franka-sim is not
-shown here; what the model does show, and franka-sim confirms (the example at 10 Hz on J_i
-runs clean, 1.15 mm), is that a diagonal loop on J_i gives every joint the same stated
-margin and a wrist stiff enough against friction. A diagonal loop on the plant's own diagonal
-M_p,ii instead of J_i is unstable in the model at 10 Hz even with one tick of delay (and
+tau_J_range_violation after 0.32 s). The linear sampled model below, with M and M_p
+of the FR3 at home, Coulomb friction, the rate limiter and 1-4 ticks of (random) delay,
+does NOT reproduce that runaway (it predicts the old law stable to 4 ticks), so its
+mechanism on franka-sim is not shown here; what the model does show, and franka-sim
+confirms (the example at 10 Hz on J_i runs clean, 1.2 mm), is that a diagonal loop on J_i
+gives every joint the same stated margin and a wrist stiff enough against friction. A
+diagonal loop on the plant's own diagonal M_p,ii instead of J_i is unstable in the model at 10 Hz even with one tick of delay (and
 ran away on franka-sim at 10-20 Hz): with the other joints free, joint 1 moves as J_1 =
 0.41 kg m^2, not M_p,11 = 1.74.
 

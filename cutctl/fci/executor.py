@@ -80,6 +80,9 @@ class FciSettings:
         approach: Fractions of the limits for the approach to the start.
         collision: Collision thresholds set before motion.
         connect_timeout_s: A host that does not accept the connection by then is refused.
+        break_velocity_limit: Tests only (hidden ``--test-break-velocity-limit``): 0.2 s
+            into the excision the command takes joint 1 to 1.2 x its velocity limit
+            (:func:`_break_velocity_limit`), for the robot to stop as its reflexes do.
     """
 
     control: str = "position"
@@ -88,6 +91,7 @@ class FciSettings:
     approach: ApproachSettings = field(default_factory=ApproachSettings)
     collision: CollisionThresholds = field(default_factory=CollisionThresholds)
     connect_timeout_s: float = CONNECT_TIMEOUT_S  # [s]
+    break_velocity_limit: bool = False
 
     def __post_init__(self) -> None:
         if self.control not in CONTROL_MODES:
@@ -214,6 +218,8 @@ class FciExecutor:
         q_cmd = np.vstack([approach.q[:-1], reference.q])
         qd_cmd = np.vstack([approach.qd[:-1], reference.qd])
         qdd_cmd = np.vstack([approach.qdd[:-1], reference.qdd])
+        if settings.break_velocity_limit:  # tests only: a command the robot must stop
+            _break_velocity_limit(q_cmd, qd_cmd, qdd_cmd, n_approach + 200, limits)
         session = _Session.allocate(len(q_cmd))
         fault: tuple[str, dict[str, Any]] | None = None
         # After one of these the robot has aborted the motion itself (a reflex) or cannot
@@ -434,6 +440,29 @@ class FciExecutor:
             "collision_thresholds": self.settings.collision.to_json(),
             "torque_command": torque_report,
         }
+
+
+def _break_velocity_limit(q: FloatArray, qd: FloatArray, qdd: FloatArray, start: int,
+                          limits: Any, dt: float = 1e-3) -> None:
+    """Tests only: from tick ``start`` joint 1 accelerates to 1.2 x its velocity limit.
+
+    The acceleration rises at 2000 rad/s^3 to 8 rad/s^2 (inside the FR3's 5000 and 10),
+    so the first limit the command breaks is the velocity's (position mode: the
+    commanded q_c's; torque mode: the measured dq once the law follows), after
+    1.2 qd_max / 8 s and ~0.6 rad of travel, towards the middle of the range.
+    """
+    m = len(q) - start
+    if m <= 0:
+        return
+    t = np.arange(1, m + 1) * dt
+    direction = -1.0 if q[start, 0] > 0.0 else 1.0
+    top = 1.2 * float(limits.qd_max[0])  # [rad/s]
+    acceleration = 8.0 * np.minimum(1.0, t / 0.004)  # [rad/s^2]
+    velocity = np.minimum(np.cumsum(acceleration) * dt, top)
+    acceleration = np.where(velocity < top, acceleration, 0.0)
+    q[start:, 0] += direction * np.cumsum(velocity) * dt
+    qd[start:, 0] += direction * velocity
+    qdd[start:, 0] += direction * acceleration
 
 
 def _stop(robot: Any) -> None:
