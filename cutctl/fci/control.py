@@ -27,9 +27,9 @@ does NOT reproduce that runaway (it predicts the old law stable to 4 ticks), so 
 mechanism on franka-sim is not shown here; what the model does show, and franka-sim
 confirms (the example at 10 Hz on J_i runs clean, 1.2 mm), is that a diagonal loop on J_i
 gives every joint the same stated margin and a wrist stiff enough against friction. A
-diagonal loop on the plant's own diagonal M_p,ii instead of J_i is unstable in the model at 10 Hz even with one tick of delay (and
-ran away on franka-sim at 10-20 Hz): with the other joints free, joint 1 moves as J_1 =
-0.41 kg m^2, not M_p,11 = 1.74.
+diagonal loop on the plant's own diagonal M_p,ii instead of J_i is unstable in the model
+at 10 Hz even with one tick of delay (and ran away on franka-sim at 10-20 Hz): with the
+other joints free, joint 1 moves as J_1 = 0.41 kg m^2, not M_p,11 = 1.74.
 
 Delay margin (one joint, continuous time). With the command applied d ticks after the
 state it was computed from and held for one tick (zero-order hold, h/2 more), the loop is
