@@ -67,6 +67,10 @@ CONTROL_MODES = ("position", "torque")
 # [N m/rad] (libfranka's example default, examples_common.cpp).
 JOINT_IMPEDANCE = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
 TICK_PARTS = ("control", "model", "write", "wait")
+# [rad/s] the largest joint speed of a robot "at rest" before motion: above a held joint's
+# chatter (franka-sim's idle hold keeps joint 7 at +-0.08 rad/s), far below the motion a
+# reflex leaves behind (franka-sim: 2.4 rad/s on joint 1 right after the abort).
+REST_SPEED = 0.2
 
 
 @dataclass(frozen=True)
@@ -183,6 +187,12 @@ class FciExecutor:
                                                    "robot_mode": state.robot_mode.name,
                                                    "errors": errors})
         q_now = np.asarray(state.q, dtype=np.float64)
+        speed = float(np.max(np.abs(np.asarray(state.dq, dtype=np.float64))))
+        if speed > REST_SPEED:  # the approach is planned from rest: a moving start jumps
+            raise ExecutionRefused(
+                f"robot {self.host} is moving ({speed:.3f} rad/s on a joint, over "
+                f"{REST_SPEED:g}): wait until it is at rest; nothing moved",
+                {"stage": "read_state", "max_joint_speed": speed})
         approach = plan_approach(q_now, reference.q[0], limits, settings.approach)
         check_approach(approach, limits)
         payload = scalpel_payload(self.panda)

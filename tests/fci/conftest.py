@@ -97,3 +97,15 @@ def short_trajectory(path: Path, duration_s: float = 0.5) -> Path:
     quaternion = np.tile(matrix_to_quaternion(rotation), (len(t), 1))
     save_trajectory(path, Trajectory(t=t, position=path_xyz, quaternion=quaternion))
     return path
+
+
+@pytest.fixture(scope="session")
+def franka_sim_host() -> str:
+    """Address of a running franka-sim 1.1.7 with its limits enforced (``.ci/run`` starts
+    one with ``tools/franka_sim_server.py`` in its own venv); the tests that need it are
+    skipped without ``CUTCTL_FRANKA_SIM_HOST`` (its pins conflict with this venv's, so it
+    is not started from here)."""
+    given = os.environ.get("CUTCTL_FRANKA_SIM_HOST")
+    if not given:
+        pytest.skip("CUTCTL_FRANKA_SIM_HOST is not set (franka-sim: tools/franka_sim_server.py)")
+    return given

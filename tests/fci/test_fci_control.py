@@ -167,3 +167,22 @@ def test_law_saturates_at_the_torque_limits() -> None:
         tau = law.compute(np.eye(7), zero, zero, zero, far, zero, zero, tau_last=tau).copy()
     assert law.saturated_ticks > 0
     assert np.all(np.abs(tau) <= np.asarray(FR3.tau_max) + 1e-12)
+
+
+def test_a_robot_still_moving_is_refused_before_anything_is_configured(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The approach is planned from rest: a robot moving at the start (e.g. franka-sim
+    just after recovering from a reflex) would make the first command jump."""
+    import pylibfranka
+
+    from . import test_fci_units as units
+
+    def moving_state(self: units._FakeState, q: np.ndarray) -> None:
+        original(self, q)
+        self.dq = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]
+
+    original = units._FakeState.__init__
+    monkeypatch.setattr(units._FakeState, "__init__", moving_state)
+    robot, refused = units._fake_run(monkeypatch, pylibfranka.ControlException("unused"), 10)
+    assert "is moving (0.500 rad/s" in refused.reason and "nothing moved" in refused.reason
+    assert robot.configured == []
