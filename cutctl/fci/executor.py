@@ -391,15 +391,15 @@ class FciExecutor:
         extra = {"command_success_rate": session.success_rate[excision].copy()}
         torque_mode = self.settings.control == "torque"
         if torque_mode:
-            # The FCI's torque-rate condition binds the commands cutctl sends, each step
-            # over the robot's own period before it (a lost cycle: 2 ms). The law limits
-            # each command's step from the robot's tau_J_d (libfranka's limitRate), not
-            # from its own last command, so this check is not met by construction: a
-            # command that never reached the robot (tau_J_d one command behind) lets the
-            # next differ from the one before by up to twice the limit, and that shows
-            # here. tau_J_d as read back is kept too.
-            extra["tau_desired"] = session.tau_command[excision].copy()
-            extra["tau_J_d"] = session.tau_desired[excision].copy()
+            # The FCI's torque-rate condition, as the robot judges it: the torques it
+            # applied (tau_J_d read back at each state), each step over the robot's own
+            # period before it (a lost cycle: 2 ms). The law limits each command's step
+            # from that same tau_J_d (libfranka's limitRate), so a command that arrived
+            # late or never is not a step the robot saw; what the check catches is a
+            # step the robot did apply over the limit (a stale tau_J_d in the state, a
+            # limiter bypassed). cutctl's own commands are kept as tau_command.
+            extra["tau_desired"] = session.tau_desired[excision].copy()
+            extra["tau_command"] = session.tau_command[excision].copy()
             extra["robot_dt"] = session.robot_dt[excision].copy()
         # (position mode: the robot's own controller makes the torques; their rate is
         # reported from the measured tau_J, not held against cutctl's command.)

@@ -137,9 +137,9 @@ def test_the_simulations_inertia_shaped_law_leaves_the_wrist_to_friction() -> No
 
 
 def test_rate_limit_is_taken_from_the_robots_tau_j_d() -> None:
-    """libfranka's limitRate: the step is clipped around the reported tau_J_d; a command
-    the robot never received (tau_J_d one behind) lets the next command differ from the
-    last one by more than the limit, which the report's rate check then sees."""
+    """libfranka's limitRate: the step is clipped around the reported tau_J_d, so after a
+    command the robot never received (tau_J_d one behind) the next is limited from what
+    the robot applied, not from the lost one (the report checks the applied tau_J_d)."""
     law = TorqueImpedanceLaw(ImpedanceLawGains(), FR3)
     eye, zero = np.eye(7), np.zeros(7)
     far = np.full(7, 1.0)
