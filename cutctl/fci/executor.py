@@ -302,15 +302,28 @@ class FciExecutor:
         joint_positions = franka.JointPositions
         clock = time.perf_counter_ns
         t_written = clock()
-        for k in range(last + 1):
+        k = -1
+        while k < last:
             state, period = control.readOnce()
             t0 = clock()
+            # The sample is the robot's time: after a lost cycle (period 2 ms) the robot
+            # has extrapolated its reference, so the command skips ahead with it (one
+            # sample behind would be a step back: a velocity discontinuity). The skipped
+            # samples hold this state.
+            robot_dt = period.to_sec()  # [s]
+            steps = max(1, round(robot_dt * 1e3)) if k >= 0 else 1
+            previous, k = k, min(last, k + steps)
+            if k - previous > 1:
+                gap = slice(previous + 1, k)
+                log_q[gap], log_qd[gap], log_tau[gap] = state.q, state.dq, state.tau_J
+                log_wrench[gap] = state.O_F_ext_hat_K
+                log_rate[gap] = state.control_command_success_rate
             log_q[k] = state.q
             log_qd[k] = state.dq
             log_tau[k] = state.tau_J
             log_wrench[k] = state.O_F_ext_hat_K
             log_rate[k] = state.control_command_success_rate
-            log_dt[k] = period.to_sec()
+            log_dt[k] = robot_dt
             command = joint_positions(commands[k])
             if k == last:
                 command.motion_finished = True

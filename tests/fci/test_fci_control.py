@@ -186,3 +186,38 @@ def test_a_robot_still_moving_is_refused_before_anything_is_configured(
     robot, refused = units._fake_run(monkeypatch, pylibfranka.ControlException("unused"), 10)
     assert "is moving (0.500 rad/s" in refused.reason and "nothing moved" in refused.reason
     assert robot.configured == []
+
+
+def test_position_commands_follow_the_robots_time_over_a_lost_cycle(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A 2 ms period (a lost cycle) advances the command by two samples, as the robot
+    extrapolated its reference; the skipped sample holds the state read after it."""
+    from dataclasses import replace
+
+    import pylibfranka
+
+    from cutctl.fci import executor as fci_executor
+    from cutctl.robot.execution import JointReference
+
+    from . import test_fci_units as units
+
+    periods = iter([1e-3] * 10 + [2e-3] + [1e-3] * 1000)
+    written: list[list[float]] = []
+    monkeypatch.setattr(units._Period, "to_sec", lambda self: next(periods))
+    monkeypatch.setattr(units._FakeRobot, "writeOnce",
+                        lambda self, command: written.append(list(command.q)))
+    panda = replace(load_panda_model(), limits=FR3)
+    q = panda.q_home
+    robot = units._FakeRobot(q, pylibfranka.ControlException("unused"), 10_000)
+    monkeypatch.setattr(fci_executor, "connect", lambda *a, **k: robot)
+    m = 100
+    ramp = np.tile(q, (m, 1))
+    ramp[:, 2] += np.arange(m) * 1e-5  # a slow reference, one value per sample
+    zeros = np.zeros((m, 7))
+    reference = JointReference(np.arange(m) * 1e-3, ramp, zeros, zeros)
+    record = fci_executor.FciExecutor("192.0.2.1", panda,
+                                      fci_executor.FciSettings(realtime=True)).run(reference)
+    sent = np.asarray(written)[:, 2] - q[2]
+    steps = np.round(np.diff(sent) / 1e-5).astype(int)
+    assert len(record.t) == m  # every sample logged, the skipped one included
+    assert sorted(set(steps.tolist())) == [1, 2] and int(np.sum(steps == 2)) == 1
