@@ -68,8 +68,9 @@ def run_execute(args: argparse.Namespace) -> int:
         from cutctl.fci.cli import make_robot_executor
 
         def robot(panda: PandaModel, options: ExecuteOptions) -> tuple[Executor, PandaModel]:
-            return make_robot_executor(args, panda, options.gains.bandwidth_hz,
-                                       options.gains.damping_ratio)
+            # The robot's law has its own gains (cutctl.fci.control: a delay margin for
+            # the FCI), not the simulation's.
+            return make_robot_executor(args, panda)
 
     run = execute(args.trajectory, args.out, realism=args.realism, scene=args.scene,
                   plots=not args.no_plots, figures=args.figures, video=args.video,

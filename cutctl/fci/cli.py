@@ -59,6 +59,9 @@ def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--ft-calibration", metavar="FILE", default=None,
                        help="the tool's mass, centre of mass and the sensor's mounting from "
                             "cutctl ft-calibrate (default: the tare at the hover pose only)")
+    # Tests only (tests/fci against franka-sim): a command that breaks a velocity limit.
+    group.add_argument("--test-break-velocity-limit", action="store_true",
+                       help=argparse.SUPPRESS)
 
 
 def force_setup(args: argparse.Namespace) -> ForceSetup | None:
@@ -178,6 +181,8 @@ def make_robot_executor(args: argparse.Namespace, panda: PandaModel | None,
     gains = ImpedanceLawGains()
     gains = replace(gains, bandwidth_hz=bandwidth_hz or gains.bandwidth_hz,
                     damping_ratio=damping_ratio or gains.damping_ratio)
-    settings = FciSettings(control=args.control, realtime=not args.no_realtime, gains=gains)
+    breaking = getattr(args, "test_break_velocity_limit", False)  # tests only
+    settings = FciSettings(control=args.control, realtime=not args.no_realtime, gains=gains,
+                           break_velocity_limit=breaking)
     confirm = None if args.yes else prompt_confirmation
     return FciExecutor(args.robot, panda, settings, confirm, force=force_setup(args)), panda

@@ -29,8 +29,10 @@ from typing import Any, Protocol
 
 from cutctl.errors import InputError
 
-# tick(k, state, period_s) -> the command's seven values; the executor's per-tick function.
-Tick = Callable[[int, Any, Any], list[float]]
+# tick(state, period) -> (k, the command's seven values): the executor's per-tick function,
+# which names the reference sample k each command is (the robot's time: over a lost cycle
+# it can skip ahead); the session ends with the command of the last sample.
+Tick = Callable[[Any, Any], tuple[int, list[float]]]
 PANDA_MAX_PROTOCOL = 5  # the last FCI protocol of a Panda/FER (system 4.2, libfranka 0.9)
 
 
@@ -93,11 +95,12 @@ class FciClient(Protocol):
         Args:
             control: "position" (``JointPositions`` to the joint impedance controller)
                 or "torque" (``Torques``; the robot adds gravity).
-            ticks: Commands to send; the last is ``motion_finished``.
+            ticks: Reference samples; the command of the last (k = ticks - 1) is
+                ``motion_finished``.
             tick: The executor's per-tick function.
-            write_ns: int64 array [ns] for the time of each write, where the client
-                makes the write itself (left at zero where libfranka writes after the
-                callback returns).
+            write_ns: int64 array [ns] for the time of each write (at its sample k),
+                where the client makes the write itself (left at zero where libfranka
+                writes after the callback returns).
 
         Raises:
             Whatever the library or ``tick`` raises; the executor sorts it

@@ -106,14 +106,12 @@ class PandaPyClient:
         lib = self.libfranka
         command_type = lib.JointPositions if control == "position" else lib.Torques
         last = ticks - 1
-        k = 0
 
         def callback(state: Any, period: Any) -> Any:
-            nonlocal k
-            command = command_type(tick(k, state, period))
+            k, values = tick(state, period)
+            command = command_type(values)
             if k >= last:
                 command.motion_finished = True
-            k += 1
             return command
 
         if control == "position":

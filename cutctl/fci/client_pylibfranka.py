@@ -90,10 +90,12 @@ class PylibfrankaClient:
         read, write, clock = session.readOnce, session.writeOnce, time.perf_counter_ns
         last = ticks - 1
         try:
-            for k in range(ticks):
+            k = -1
+            while k < last:
                 state, period = read()
-                command = command_type(tick(k, state, period))
-                if k == last:
+                k, values = tick(state, period)
+                command = command_type(values)
+                if k >= last:
                     command.motion_finished = True
                 t0 = clock()
                 write(command)

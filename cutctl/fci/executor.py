@@ -61,7 +61,7 @@ from cutctl.fci.connection import (
     probe,
     realtime_refusal,
 )
-from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw
+from cutctl.fci.control import ImpedanceLawGains, TorqueImpedanceLaw, margin_report
 from cutctl.fci.force import ForceRun, franka_estimate_report, start_force_run
 from cutctl.fci.payload import (
     CollisionThresholds,
@@ -81,6 +81,10 @@ CONTROL_MODES = ("position", "torque")
 # [N m/rad] (libfranka's example default, examples_common.cpp).
 JOINT_IMPEDANCE = (3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0)
 TICK_PARTS = ("control", "model", "write", "wait")
+# [rad/s] the largest joint speed of a robot "at rest" before motion: above a held joint's
+# chatter (franka-sim's idle hold keeps joint 7 at +-0.08 rad/s), far below the motion a
+# reflex leaves behind (franka-sim: 2.4 rad/s on joint 1 right after the abort).
+REST_SPEED = 0.2
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,9 @@ class FciSettings:
         approach: Fractions of the limits for the approach to the start.
         collision: Collision thresholds set before motion.
         connect_timeout_s: A host that does not accept the connection by then is refused.
+        break_velocity_limit: Tests only (hidden ``--test-break-velocity-limit``): 0.2 s
+            into the excision the command takes joint 1 to 1.2 x its velocity limit
+            (:func:`_break_velocity_limit`), for the robot to stop as its reflexes do.
     """
 
     control: str = "position"
@@ -102,6 +109,7 @@ class FciSettings:
     approach: ApproachSettings = field(default_factory=ApproachSettings)
     collision: CollisionThresholds = field(default_factory=CollisionThresholds)
     connect_timeout_s: float = CONNECT_TIMEOUT_S  # [s]
+    break_velocity_limit: bool = False
 
     def __post_init__(self) -> None:
         if self.control not in CONTROL_MODES:
@@ -165,24 +173,39 @@ class _Session:
         self.robot_dt = np.zeros(m)
         for k in range(n):
             self.success_rate[k] = states[k].control_command_success_rate
-            self.robot_dt[k] = self.periods[k].to_sec()
+            period = self.periods[k]  # None: a sample skipped over a lost cycle
+            self.robot_dt[k] = 0.0 if period is None else period.to_sec()
 
 
 # -- the per-tick functions the client's 1 kHz loop calls -----------------------------------
 
 def _position_tick(session: _Session, q_cmd: FloatArray) -> Tick:
-    """Tick k: keep the state (and the F/T sensor's latest sample), return q_ref[k] [rad]
-    (times into ``part_ns``)."""
+    """Tick: keep the state (and the F/T sensor's latest sample), return the sample k and
+    q_ref[k] [rad] (times into ``part_ns``).
+
+    The sample is the robot's time: after a lost cycle (period 2 ms) the robot has
+    extrapolated its reference, so the command skips ahead with it (one sample behind
+    would be a step back: a velocity discontinuity, which the robot aborts). The skipped
+    samples hold this state (their period None: no lost cycle counted twice).
+    """
     commands = q_cmd.tolist()
-    ft_tick = session.ft.tick if session.ft is not None else None
+    last = len(commands) - 1
     states, periods = session.states, session.periods
+    ft_tick = session.ft.tick if session.ft is not None else None
     part_control, _, _, part_wait = (session.part_ns[p] for p in TICK_PARTS)
     clock = time.perf_counter_ns
     last_end = clock()
+    k = -1
 
-    def tick(k: int, state: Any, period: Any) -> list[float]:
-        nonlocal last_end
+    def tick(state: Any, period: Any) -> tuple[int, list[float]]:
+        nonlocal last_end, k
         t0 = clock()
+        previous = k
+        k = min(last, k + max(1, round(period.to_sec() * 1e3))) if k >= 0 else 0
+        for skipped in range(previous + 1, k):
+            states[skipped] = state
+            if ft_tick is not None:
+                ft_tick(skipped)
         states[k] = state
         periods[k] = period
         session.ticks = k + 1
@@ -193,15 +216,17 @@ def _position_tick(session: _Session, q_cmd: FloatArray) -> Tick:
         part_wait[k] = t0 - last_end
         part_control[k] = t1 - t0
         last_end = t1
-        return command
+        return k, command
 
     return tick
 
 
 def _torque_tick(session: _Session, model: Any, law: TorqueImpedanceLaw, q_cmd: FloatArray,
                  qd_cmd: FloatArray, qdd_cmd: FloatArray) -> Tick:
-    """Tick k: keep the state (and the F/T sensor's latest sample), M(q) and c(q, qd) from
-    libfranka's Model, the law's torque [N m] (times into ``part_ns``)."""
+    """Tick: keep the state (and the F/T sensor's latest sample), M(q) and c(q, qd) from
+    libfranka's Model, the law's torque [N m], its step from the robot's ``tau_J_d``
+    limited as libfranka's ``limitRate`` does; returns the sample k (one per cycle) and
+    the torque (times into ``part_ns``)."""
     states, periods, log_command = session.states, session.periods, session.tau_command
     ft_tick = session.ft.tick if session.ft is not None else None
     part_control, part_model, _, part_wait = (session.part_ns[p] for p in TICK_PARTS)
@@ -210,13 +235,16 @@ def _torque_tick(session: _Session, model: Any, law: TorqueImpedanceLaw, q_cmd: 
     coriolis = np.zeros(7)
     q = np.zeros(7)
     qd = np.zeros(7)
+    tau_applied = np.zeros(7)  # tau_J_d: the robot's last applied command [N m]
     mass, coriolis_of = model.mass, model.coriolis
     clock = time.perf_counter_ns
     last_end = clock()
+    k = -1
 
-    def tick(k: int, state: Any, period: Any) -> list[float]:
-        nonlocal last_end
+    def tick(state: Any, period: Any) -> tuple[int, list[float]]:
+        nonlocal last_end, k
         t0 = clock()
+        k += 1
         states[k] = state
         periods[k] = period
         session.ticks = k + 1
@@ -224,12 +252,14 @@ def _torque_tick(session: _Session, model: Any, law: TorqueImpedanceLaw, q_cmd: 
             ft_tick(k)  # the F/T sensor's latest sample; raises on a dead sensor
         q[:] = state.q
         qd[:] = state.dq
+        tau_applied[:] = state.tau_J_d
         tm0 = clock()
         mass_flat[:] = mass(state)
         coriolis[:] = coriolis_of(state)
         tm1 = clock()
         # ---- the torque law: its one call site (cutctl.fci.control) ----
-        tau = law.compute(mass_matrix, coriolis, q, qd, q_cmd[k], qd_cmd[k], qdd_cmd[k])
+        tau = law.compute(mass_matrix, coriolis, q, qd, q_cmd[k], qd_cmd[k], qdd_cmd[k],
+                          tau_applied)  # rate limit from tau_J_d
         # ----
         log_command[k] = tau
         command = tau.tolist()
@@ -238,7 +268,7 @@ def _torque_tick(session: _Session, model: Any, law: TorqueImpedanceLaw, q_cmd: 
         part_model[k] = tm1 - tm0
         part_control[k] = t1 - t0 - (tm1 - tm0)
         last_end = t1
-        return command
+        return k, command
 
     return tick
 
@@ -363,6 +393,12 @@ class FciExecutor:
                 f"emergency stop; nothing moved", {"stage": "read_state",
                                                    "robot_mode": mode, "errors": errors})
         q_now = np.asarray(state.q, dtype=np.float64)
+        speed = float(np.max(np.abs(np.asarray(state.dq, dtype=np.float64))))
+        if speed > REST_SPEED:  # the approach is planned from rest: a moving start jumps
+            raise ExecutionRefused(
+                f"robot {self.host} is moving ({speed:.3f} rad/s on a joint, over "
+                f"{REST_SPEED:g}): wait until it is at rest; nothing moved",
+                {"stage": "read_state", "max_joint_speed": speed})
         approach = plan_approach(q_now, reference.q[0], limits, settings.approach)
         check_approach(approach, limits)
         payload = scalpel_payload(self.panda)
@@ -383,6 +419,9 @@ class FciExecutor:
             client.configure(settings.collision, payload.set_load_arguments(),
                              None if torque_mode else list(JOINT_IMPEDANCE))
             model = client.load_model() if torque_mode else None
+            # The gains and their delay margins at the start configuration (report).
+            margins = (margin_report(settings.gains, np.reshape(model.mass(state), (7, 7)))
+                       if model is not None else None)
         except Exception as exc:
             raise ExecutionRefused(f"robot {self.host} refused its configuration: "
                                    f"{one_line(exc)}; nothing moved",
@@ -396,6 +435,8 @@ class FciExecutor:
         q_cmd = np.vstack([approach.q[:-1], np.repeat(reference.q[:1], hold, 0), reference.q])
         qd_cmd = np.vstack([approach.qd[:-1], np.zeros((hold, 7)), reference.qd])
         qdd_cmd = np.vstack([approach.qdd[:-1], np.zeros((hold, 7)), reference.qdd])
+        if settings.break_velocity_limit:  # tests only: a command the robot must stop
+            _break_velocity_limit(q_cmd, qd_cmd, qdd_cmd, n_approach + hold + 200, limits)
         session = _Session.allocate(len(q_cmd))
         if force is not None:
             session.ft = force.allocate(len(q_cmd), n_approach)
@@ -413,11 +454,13 @@ class FciExecutor:
         with _sigint_deferred() if raised is not None else contextlib.nullcontext():
             fault = None if raised is None else _fault(client, raised, session.ticks)
             return self._finish(session, reference, approach, n_approach, hold, payload,
-                                stiffness_frame, law, fault, client.info, session_wall_s)
+                                stiffness_frame, law, margins, fault, client.info,
+                                session_wall_s)
 
     def _finish(self, session: _Session, reference: JointReference, approach: JointReference,
                 n_approach: int, hold: int, payload: Any, stiffness_frame: FloatArray,
-                law: TorqueImpedanceLaw | None, fault: tuple[str, dict[str, Any]] | None,
+                law: TorqueImpedanceLaw | None, margins: dict[str, Any] | None,
+                fault: tuple[str, dict[str, Any]] | None,
                 info: ClientInfo, session_wall_s: float) -> ExecutionRecord:
         """The record and report of a session; ExecutionFault (with them) after a fault.
         ``hold``: the ticks held at the hover pose for the F/T sensor's tare."""
@@ -425,7 +468,8 @@ class FciExecutor:
         lead = n_approach + hold  # the ticks before the excision
         record = self._record(session, reference, lead, stiffness_frame)
         torque_report = ({"saturated_ticks": law.saturated_ticks,
-                          "rate_limited_ticks": law.rate_limited_ticks}
+                          "rate_limited_ticks": law.rate_limited_ticks,
+                          "rate_limit_base": "tau_J_d", "law": margins}
                          if law is not None else None)
         record.torque_saturated = bool(torque_report and torque_report["saturated_ticks"])
         record.report["fci"] = self._report(session, approach, n_approach, payload,
@@ -477,15 +521,15 @@ class FciExecutor:
                 self.panda, session.q[:end], excision, session.ticks, rotations)
             extra.update(ft_extra)
         if torque_mode:
-            # The FCI's torque-rate condition binds the commands cutctl sends (rate-limited
-            # by the law), each step over the robot's own period before it (a lost cycle:
-            # 2 ms). tau_J_d as read back is kept too: sampled at the reads, it can hold
-            # two command steps in one reported period under load. The law caps each step
-            # at RATE_MARGIN * limit * 1 ms and the period is >= 1 ms, so this ratio is
-            # <= 0.95 by construction: the check guards the law's limiter (a changed margin
-            # or period, a bypass), not what the robot received (a lost command packet).
-            extra["tau_desired"] = session.tau_command[excision].copy()
-            extra["tau_J_d"] = session.tau_desired[excision].copy()
+            # The FCI's torque-rate condition, as the robot judges it: the torques it
+            # applied (tau_J_d read back at each state), each step over the robot's own
+            # period before it (a lost cycle: 2 ms). The law limits each command's step
+            # from that same tau_J_d (libfranka's limitRate), so a command that arrived
+            # late or never is not a step the robot saw; what the check catches is a
+            # step the robot did apply over the limit (a stale tau_J_d in the state, a
+            # limiter bypassed). cutctl's own commands are kept as tau_command.
+            extra["tau_desired"] = session.tau_desired[excision].copy()
+            extra["tau_command"] = session.tau_command[excision].copy()
             extra["robot_dt"] = session.robot_dt[excision].copy()
         # (position mode: the robot's own controller makes the torques; their rate is
         # reported from the measured tau_J, not held against cutctl's command.)
@@ -501,7 +545,7 @@ class FciExecutor:
             extra=extra, report=report)
 
     def _report(self, session: _Session, approach: JointReference, n_approach: int,
-                payload: Any, torque_report: dict[str, int] | None,
+                payload: Any, torque_report: dict[str, Any] | None,
                 fault: tuple[str, dict[str, Any]] | None, info: ClientInfo) -> dict[str, Any]:
         """The report's ``execution.fci`` section: the robot's own figures."""
         ticks = session.ticks
@@ -539,6 +583,29 @@ class FciExecutor:
             "collision_thresholds": self.settings.collision.to_json(),
             "torque_command": torque_report,
         }
+
+
+def _break_velocity_limit(q: FloatArray, qd: FloatArray, qdd: FloatArray, start: int,
+                          limits: Any, dt: float = 1e-3) -> None:
+    """Tests only: from tick ``start`` joint 1 accelerates to 1.2 x its velocity limit.
+
+    The acceleration rises at 2000 rad/s^3 to 8 rad/s^2 (inside the FR3's 5000 and 10),
+    so the first limit the command breaks is the velocity's (position mode: the
+    commanded q_c's; torque mode: the measured dq once the law follows), after
+    1.2 qd_max / 8 s and ~0.6 rad of travel, towards the middle of the range.
+    """
+    m = len(q) - start
+    if m <= 0:
+        return
+    t = np.arange(1, m + 1) * dt
+    direction = -1.0 if q[start, 0] > 0.0 else 1.0
+    top = 1.2 * float(limits.qd_max[0])  # [rad/s]
+    acceleration = 8.0 * np.minimum(1.0, t / 0.004)  # [rad/s^2]
+    velocity = np.minimum(np.cumsum(acceleration) * dt, top)
+    acceleration = np.where(velocity < top, acceleration, 0.0)
+    q[start:, 0] += direction * np.cumsum(velocity) * dt
+    qd[start:, 0] += direction * velocity
+    qdd[start:, 0] += direction * acceleration
 
 
 def _stop(client: FciClient) -> None:
