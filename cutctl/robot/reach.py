@@ -265,7 +265,8 @@ class MarginProfile:
 def margin_profile(panda: PandaModel, t: FloatArray, q: FloatArray, stride: int = 10
                    ) -> MarginProfile:
     """The margins of the joint path ``q`` (M, 7) at times ``t`` (M,), every ``stride``."""
-    index = unique_sorted(np.r_[np.arange(0, len(t), max(stride, 1)), len(t) - 1])
+    index = unique_sorted(np.r_[np.arange(0, len(t), max(stride, 1)), len(t) - 1]
+                          ).astype(np.intp)
     qs = np.asarray(q)[index]
     geometry = elbow_geometry(panda)
     joint_margin, joint = joint_limit_margins(qs, panda.limits)
@@ -366,7 +367,7 @@ def _first_cause(panda: PandaModel, t: FloatArray, q: FloatArray, qd: FloatArray
                  ) -> Diagnosis:
     start, stop = max(0, min(start, stop)), min(stop, len(t) - 1)
     index = unique_sorted(np.linspace(start, stop, min(stop - start + 1, max_evaluations)
-                                      ).round().astype(int))
+                                      ).round().astype(int)).astype(np.intp)
     qs = np.asarray(q)[index]
     limits = panda.limits
     joint_margin, joint = joint_limit_margins(qs, limits)
