@@ -35,13 +35,13 @@ from cutctl.ik import (
     IKSettings,
     IKTrackingResult,
     make_backend,
-    solve_static_ik,
     track_pose_trajectory,
 )
 from cutctl.ik.synthetic import excision_arc
 from cutctl.paths import TRAJECTORIES_DIR
 from cutctl.robot.limits import CONTROL_PERIOD_S
 from cutctl.robot.panda import PandaModel, load_panda_model
+from cutctl.robot.reach import static_ik
 from cutctl.robot.scene import Scene, build_scene
 from cutctl.spatial import FloatArray, matrix_to_quaternion, quaternion_to_matrix
 from cutctl.trajectory import load_trajectory
@@ -63,8 +63,7 @@ class Case:
 
 def _arc_case(panda: PandaModel) -> Case:
     arc = excision_arc(origin=panda.scene.phantom_position, dt=CONTROL_PERIOD_S)
-    q0, _, _ = solve_static_ik(make_backend("pinocchio", panda), arc.positions[0],
-                               arc.rotations[0], panda.q_home)
+    q0 = static_ik(panda, arc.positions[0], arc.rotations[0], panda.q_home).q
     return Case("arc (synthetic)", arc.positions, arc.rotations, arc.linear_velocities,
                 arc.angular_velocities, q0)
 

@@ -15,7 +15,7 @@ from cutctl.ik.base import (
     PoseTarget,
 )
 from cutctl.ik.factory import make_backend
-from cutctl.ik.track import IKTrackingResult, blade_poses, solve_static_ik, track_pose_trajectory
+from cutctl.ik.track import IKTrackingResult, blade_poses, track_pose_trajectory
 
 __all__ = [
     "BACKEND_NAMES",
@@ -26,6 +26,5 @@ __all__ = [
     "PoseTarget",
     "blade_poses",
     "make_backend",
-    "solve_static_ik",
     "track_pose_trajectory",
 ]

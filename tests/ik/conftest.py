@@ -11,9 +11,10 @@ import pytest
 from cutctl.ik.base import IKSettings
 from cutctl.ik.factory import make_backend
 from cutctl.ik.synthetic import PoseSamples, excision_arc
-from cutctl.ik.track import IKTrackingResult, solve_static_ik, track_pose_trajectory
+from cutctl.ik.track import IKTrackingResult, track_pose_trajectory
 from cutctl.robot.panda import PandaModel, load_panda_model
 from cutctl.robot.scene import Scene, build_scene
+from tests.ik.helpers import converge_to_pose
 
 BACKEND_VARIANTS = {
     "pinocchio-daqp": ("pinocchio", "daqp"),
@@ -42,7 +43,7 @@ def arc(panda: PandaModel) -> PoseSamples:
 def arc_q0(panda: PandaModel, arc: PoseSamples) -> np.ndarray:
     """A configuration with the blade at the arc's start pose (static IK from home)."""
     backend = make_backend("pinocchio", panda)
-    q0, position_error, orientation_error = solve_static_ik(
+    q0, position_error, orientation_error = converge_to_pose(
         backend, arc.positions[0], arc.rotations[0], panda.q_home,
         position_tolerance=1e-8, orientation_tolerance=1e-7)
     assert position_error < 1e-6 and orientation_error < 1e-5

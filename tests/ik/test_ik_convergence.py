@@ -10,10 +10,10 @@ from pinocchio import exp3
 
 from cutctl.ik.base import IKSettings, PoseTarget
 from cutctl.ik.factory import make_backend
-from cutctl.ik.track import solve_static_ik
 from cutctl.robot.panda import PandaModel
 from cutctl.robot.scene import Scene, blade_pose_world
 from cutctl.spatial import rotation_angle_between
+from tests.ik.helpers import converge_to_pose
 
 
 def _random_reachable_poses(panda: PandaModel, n: int, seed: int) -> list[tuple]:
@@ -36,7 +36,7 @@ def test_static_targets_converge(panda: PandaModel, scene: Scene, name: str, sol
     backend = make_backend(name, panda, scene, IKSettings(solver=solver))
     mj_data = mujoco.MjData(scene.model)
     for position, rotation in _random_reachable_poses(panda, n, seed):
-        q, _, _ = solve_static_ik(backend, position, rotation, panda.q_home,
+        q, _, _ = converge_to_pose(backend, position, rotation, panda.q_home,
                                   position_tolerance=1e-8, orientation_tolerance=1e-7)
         mj_data.qpos[scene.qpos_adr] = q
         mujoco.mj_kinematics(scene.model, mj_data)
