@@ -263,7 +263,11 @@ def test_panda_torque_session_sends_the_laws_torques(monkeypatch: pytest.MonkeyP
                                qdd_ref)
         np.testing.assert_allclose(sent[k], expected, atol=1e-9)
     assert np.abs(sent).max() > 0.01  # the sine needs torque: the check is not vacuous
-    np.testing.assert_allclose(record.extra["tau_desired"], sent[n_approach:], atol=1e-12)
+    np.testing.assert_allclose(record.extra["tau_command"], sent[n_approach:], atol=1e-12)
+    # The torque-rate check's tau_desired is tau_J_d as the robot reports it: here (the
+    # double applies each command at once) the command of the tick before.
+    applied = np.vstack([np.zeros((1, 7)), sent[:-1]])  # tau_J_d: zero before the first
+    np.testing.assert_allclose(record.extra["tau_desired"], applied[n_approach:], atol=1e-12)
 
 
 def test_panda_reflex_keeps_the_log_and_sends_no_stop(monkeypatch: pytest.MonkeyPatch) -> None:

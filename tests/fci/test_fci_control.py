@@ -209,7 +209,11 @@ def test_position_commands_follow_the_robots_time_over_a_lost_cycle(
     panda = replace(load_panda_model(), limits=FR3)
     q = panda.q_home
     robot = units._FakeRobot(q, pylibfranka.ControlException("unused"), 10_000)
-    monkeypatch.setattr(fci_executor, "connect", lambda *a, **k: robot)
+    from cutctl.fci.client_pylibfranka import PylibfrankaClient
+
+    monkeypatch.setattr(fci_executor, "probe", lambda *a, **k: 10)
+    monkeypatch.setattr(fci_executor, "client_connector",
+                        lambda model: lambda *a: PylibfrankaClient(pylibfranka, robot))
     m = 100
     ramp = np.tile(q, (m, 1))
     ramp[:, 2] += np.arange(m) * 1e-5  # a slow reference, one value per sample
