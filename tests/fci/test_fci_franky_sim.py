@@ -258,8 +258,10 @@ def test_ctrl_c_mid_run_stops_the_motion_and_keeps_the_log(
     report = json.loads((out / "report.json").read_text())
     assert code == 3 and report["error"].startswith("interrupted (Ctrl-C)")
     # The log keeps every state read: that of the interrupted tick too (its command was
-    # never sent).
-    assert len(_log(out)["t"]) == 301
+    # never sent). Position mode follows the robot's time, so each lost cycle before the
+    # interruption puts its sample one further than the count of commands.
+    lost = report["execution"]["fci"]["lost_cycles"]
+    assert 301 <= len(_log(out)["t"]) <= 301 + lost
     robot = pylibfranka.Robot(franky_sim_host, pylibfranka.RealtimeConfig.kIgnore)
     try:
         assert robot.read_once().robot_mode == pylibfranka.RobotMode.Idle

@@ -114,6 +114,7 @@ def test_register_finds_a_known_placement(franky_sim_host: str, tmp_path: Path) 
     targets = _targets()
     output = tmp_path / "scene.toml"
     command = [sys.executable, "-m", "cutctl.cli", "register", "--robot", franky_sim_host,
+               "--robot-model", "fr3",  # franky-sim is an FR3 (a Panda client is refused)
                "-o", str(output), "--no-realtime", "--unattended"]
     for name in MARKS:
         command += ["--mark", name]
