@@ -41,6 +41,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 LOCAL = frozenset({"cutctl", "tests", "tools", "__future__"})
+# Scripts that run in a venv of their own, and the distributions installed there, because
+# their pins conflict with the project's: declared where that venv is made (.ci/run, and
+# the README for users), which test_own_venvs_are_made_by_ci checks.
+OWN_VENVS: dict[str, frozenset[str]] = {
+    "tools/franka_sim_server.py": frozenset({"franka-sim"}),  # .ci/run's start_franka_sim
+}
 # Calls whose first (string) argument names a module that the code imports.
 IMPORTING_CALLS = frozenset({"importorskip", "import_module", "find_spec", "__import__"})
 _NAME = re.compile(r"\s*([A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?)")
@@ -142,8 +148,8 @@ def undeclared(files: Iterable[Path], declared: set[str]) -> list[str]:
         imports = third_party(imported_modules(path.read_text(encoding="utf-8")))
         for module, line in sorted(imports.items()):
             dists = distributions_of(module)
-            if not dists & declared:
-                where = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+            where = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+            if not dists & (declared | OWN_VENVS.get(str(where), frozenset())):
                 problems.append(f"{where}:{line}: {module} (from {', '.join(sorted(dists))})")
     return problems
 
@@ -159,6 +165,16 @@ def test_every_import_is_a_declared_dependency(folder: str, declared: set[str]) 
     files = list((ROOT / folder).rglob("*.py"))
     assert files
     assert undeclared(files, declared) == []
+
+
+def test_own_venvs_are_made_by_ci() -> None:
+    """Each distribution of :data:`OWN_VENVS` is pinned in a ``pip install`` of .ci/run
+    (the script's venv is made there), and each script exists."""
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    for script, dists in OWN_VENVS.items():
+        assert (ROOT / script).is_file(), script
+        for dist in dists:
+            assert re.search(rf"pip install[^\n]*[\"']?{re.escape(dist)}==", ci), dist
 
 
 def test_mpmath_undeclared_would_be_caught(declared: set[str]) -> None:
