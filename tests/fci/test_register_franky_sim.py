@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from cutctl.fci.executor import FciExecutor, FciSettings
 from cutctl.fci.registration import parse_mark
 from cutctl.robot.config import load_scene_config
 from cutctl.robot.execution import JointReference
+from cutctl.robot.limits import joint_limits_for
 from cutctl.robot.panda import load_panda_model
 from cutctl.robot.reach import static_ik
 
@@ -82,7 +84,8 @@ def _move_to(host: str, q: np.ndarray) -> None:
     up to 7 mrad (0.7 mm at the tip, not repeatably), so the correction moves joints 1-6
     only, by the least-squares step of the tip's position Jacobian (joint 7's column left
     out): as an operator's hand is corrected by eye."""
-    panda = load_panda_model()
+    # franky-sim is an FR3: the FR3's limits, and so its client (pylibfranka).
+    panda = replace(load_panda_model(), limits=joint_limits_for("fr3"))
     data = panda.model.createData()
     goal = panda.blade_pose_world(q).translation
     command = q.copy()
