@@ -10,9 +10,12 @@ the client (:data:`CLIENTS`):
     fr3   -> pylibfranka   (pip install -e ".[robot]",  cutctl.fci.client_pylibfranka)
 
 A client (:class:`FciClient`) is connected to one robot and owns the 1 kHz loop: the
-executor hands it ``tick(k, state, period)``, which logs tick k and returns the command's
-seven values (joint positions [rad] or torques [N m]); the client wraps them in its
-library's command type, marks the last one ``motion_finished`` and writes it. The
+executor hands it ``tick(state, period)``, which logs the state at its reference sample
+k and returns k and the command's seven values (joint positions [rad] or torques [N m]);
+the client wraps them in its library's command type, marks the last sample's
+``motion_finished`` and writes it. Both bindings wrap libfranka's one ``Robot`` API, so
+what a client does outside the loop (read, configure, model, stop) is written once
+(:class:`LibfrankaRobot`). The
 executor keeps everything else (checks, confirmation, session arrays, report), so the
 two robots get the same run. The FCI protocol version the robot announces (read by the
 probe, :func:`cutctl.fci.connection.probe`) is held against the client's before its
@@ -119,6 +122,38 @@ class FciClient(Protocol):
 
     def close(self) -> None:
         """Drop the connection."""
+
+
+class LibfrankaRobot:
+    """What both clients do outside the 1 kHz loop: libfranka's ``Robot`` calls, the same
+    in pylibfranka and panda-python's ``libfranka`` (``robot``: a connected Robot)."""
+
+    robot: Any
+
+    def read_state(self) -> Any:
+        return self.robot.read_once()
+
+    def mode_name(self, state: Any) -> str:
+        return str(state.robot_mode.name).removeprefix("k")
+
+    def configure(self, collision: Any, load: tuple[float, list[float], list[float]],
+                  joint_impedance: list[float] | None) -> None:
+        self.robot.set_collision_behavior(list(collision.lower_torque),
+                                          list(collision.upper_torque),
+                                          list(collision.lower_force),
+                                          list(collision.upper_force))
+        self.robot.set_load(*load)
+        if joint_impedance is not None:
+            self.robot.set_joint_impedance(joint_impedance)
+
+    def load_model(self) -> Any:
+        return self.robot.load_model()
+
+    def stop(self) -> None:
+        self.robot.stop()
+
+    def close(self) -> None:
+        self.robot = None  # the last reference: libfranka closes the connection
 
 
 def client_connector(robot_model: str) -> Callable[[str, bool, int | None], FciClient]:

@@ -27,7 +27,7 @@ from types import ModuleType
 from typing import Any
 
 from cutctl.errors import ExecutionRefused, InputError
-from cutctl.fci.client import ClientInfo, Tick, mismatch_refusal
+from cutctl.fci.client import ClientInfo, LibfrankaRobot, Tick, mismatch_refusal
 from cutctl.fci.connection import one_line, realtime_refusal
 
 EXTRA = "panda"
@@ -71,7 +71,7 @@ def _is_libfranka_error(exc: BaseException) -> bool:
     return type(exc) is RuntimeError and one_line(exc).startswith("libfranka")
 
 
-class PandaPyClient:
+class PandaPyClient(LibfrankaRobot):
     """A Panda connected through panda-python (:class:`cutctl.fci.client.FciClient`).
 
     Args:
@@ -82,25 +82,6 @@ class PandaPyClient:
     def __init__(self, panda_py: Any, robot: Any) -> None:
         self.libfranka, self.robot = panda_py.libfranka, robot
         self.info = client_info(panda_py)
-
-    def read_state(self) -> Any:
-        return self.robot.read_once()
-
-    def mode_name(self, state: Any) -> str:
-        return str(state.robot_mode.name).removeprefix("k")
-
-    def configure(self, collision: Any, load: tuple[float, list[float], list[float]],
-                  joint_impedance: list[float] | None) -> None:
-        self.robot.set_collision_behavior(list(collision.lower_torque),
-                                          list(collision.upper_torque),
-                                          list(collision.lower_force),
-                                          list(collision.upper_force))
-        self.robot.set_load(*load)
-        if joint_impedance is not None:
-            self.robot.set_joint_impedance(joint_impedance)
-
-    def load_model(self) -> Any:
-        return self.robot.load_model()
 
     def run(self, control: str, ticks: int, tick: Tick, write_ns: Any) -> None:
         lib = self.libfranka
@@ -129,11 +110,6 @@ class PandaPyClient:
         return _is_libfranka_error(exc) and "realtime" in one_line(exc).lower().replace(
             "real-time", "realtime")
 
-    def stop(self) -> None:
-        self.robot.stop()
-
-    def close(self) -> None:
-        self.robot = None  # the last reference: libfranka closes the connection
 
 
 def connect(host: str, realtime: bool, protocol: int | None) -> PandaPyClient:

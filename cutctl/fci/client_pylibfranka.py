@@ -17,7 +17,7 @@ from types import ModuleType
 from typing import Any
 
 from cutctl.errors import ExecutionRefused, InputError
-from cutctl.fci.client import ClientInfo, Tick, mismatch_refusal
+from cutctl.fci.client import ClientInfo, LibfrankaRobot, Tick, mismatch_refusal
 from cutctl.fci.connection import one_line, realtime_refusal
 
 EXTRA = "robot"
@@ -45,7 +45,7 @@ def client_info(franka: ModuleType) -> ClientInfo:
                       libfranka=version, protocol=10, extra=EXTRA)
 
 
-class PylibfrankaClient:
+class PylibfrankaClient(LibfrankaRobot):
     """An FR3 connected through pylibfranka (:class:`cutctl.fci.client.FciClient`).
 
     Args:
@@ -58,25 +58,6 @@ class PylibfrankaClient:
         self.info = client_info(franka)
         self._own_errors = (franka.ControlException, franka.NetworkException,
                             franka.CommandException, franka.FrankaException)
-
-    def read_state(self) -> Any:
-        return self.robot.read_once()
-
-    def mode_name(self, state: Any) -> str:
-        return str(state.robot_mode.name).removeprefix("k")
-
-    def configure(self, collision: Any, load: tuple[float, list[float], list[float]],
-                  joint_impedance: list[float] | None) -> None:
-        self.robot.set_collision_behavior(list(collision.lower_torque),
-                                          list(collision.upper_torque),
-                                          list(collision.lower_force),
-                                          list(collision.upper_force))
-        self.robot.set_load(*load)
-        if joint_impedance is not None:
-            self.robot.set_joint_impedance(joint_impedance)
-
-    def load_model(self) -> Any:
-        return self.robot.load_model()
 
     def run(self, control: str, ticks: int, tick: Tick, write_ns: Any) -> None:
         franka = self.franka
@@ -111,11 +92,6 @@ class PylibfrankaClient:
     def is_realtime_error(self, exc: BaseException) -> bool:
         return isinstance(exc, self.franka.RealtimeException)
 
-    def stop(self) -> None:
-        self.robot.stop()
-
-    def close(self) -> None:
-        self.robot = None  # the last reference: pylibfranka closes the connection
 
 
 def connect(host: str, realtime: bool, protocol: int | None) -> PylibfrankaClient:
