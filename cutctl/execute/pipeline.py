@@ -725,10 +725,9 @@ def _scene_section(config: SceneConfig) -> dict[str, Any]:
 
 
 def _ft_log(record: ExecutionRecord) -> dict[str, np.ndarray]:
-    """A robot run's F/T sensor keys (``outputs.FT_LOG_KEYS``), where it had a sensor."""
-    from cutctl.execute.outputs import FT_LOG_KEYS
-
-    return {key: record.extra[key] for key in FT_LOG_KEYS if key in record.extra}
+    """A robot run's F/T sensor keys (``ft_*``: ``outputs.FT_LOG_KEYS``), where it had a
+    sensor."""
+    return {key: value for key, value in record.extra.items() if key.startswith("ft_")}
 
 
 def _execution_sections(record: ExecutionRecord, pose_cmd: FloatArray) -> dict[str, Any]:

@@ -19,6 +19,7 @@ import numpy as np
 from cutctl.paths import panda_urdf_path
 from cutctl.robot.config import ScalpelConfig, SceneConfig, load_scalpel_config, load_scene_config
 from cutctl.robot.limits import ARM_JOINT_NAMES, CONTROL_PERIOD_S, PANDA_JOINT_LIMITS
+from cutctl.robot.table import TABLE_HALF_SIZE_M, table_centre
 from cutctl.spatial import FloatArray, matrix_to_quaternion
 
 SCALPEL_BODY = "scalpel"
@@ -27,10 +28,6 @@ MOUNT_SITE = "mount"
 PHANTOM_SITE = "phantom"
 FORCE_SENSOR = "mount_force"
 TORQUE_SENSOR = "mount_torque"
-TABLE_HALF_SIZE_M = (0.3, 0.4)  # [m] the table slab's half length (x) and width (y), phantom axes
-# [m] least distance from the robot's base axis (world z) to the table slab: the Panda's
-# link0 reaches ~0.14 m behind and ~0.11 m beside its axis at the table's height.
-BASE_CLEARANCE_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -110,38 +107,6 @@ def _add_phantom_and_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
                    size=[*TABLE_HALF_SIZE_M, 0.01],
                    pos=[centre[0], centre[1], table_top - 0.01], quat=yaw_quat,
                    rgba=[0.4, 0.4, 0.45, 1], contype=0, conaffinity=0)
-
-
-def table_centre(config: SceneConfig) -> FloatArray:
-    """(2,) the table slab's centre in the phantom frame's xy [m]: under the phantom,
-    moved away from the robot's base until the slab is ``BASE_CLEARANCE_M`` from the
-    base's axis (a placement near the robot, or turned, would otherwise put the slab
-    through the base in the video; the table is drawn only: it has no contacts).
-
-    With o = the base axis's point in the phantom frame (R^T (0 - p), its xy) and u the
-    unit xy direction from o to the phantom's centre, the centre is c = s u for the least
-    s on a 1 mm grid with dist(o, slab(c)) >= ``BASE_CLEARANCE_M``, where dist to a box
-    of half sizes h is |max(|o - c| - h, 0)|, and s no larger than keeps the phantom on
-    the slab (|c| <= h - the phantom's half size, per axis). 0 where the slab is clear.
-    """
-    half = np.asarray(TABLE_HALF_SIZE_M)
-    origin = np.asarray(config.transform_world_to_phantom(np.zeros(3)), dtype=np.float64)[:2]
-    room = np.maximum(half - 0.5 * np.asarray(config.phantom_size[:2], dtype=np.float64), 0.0)
-
-    def distance(centre: FloatArray) -> float:
-        return float(np.linalg.norm(np.maximum(np.abs(origin - centre) - half, 0.0)))
-
-    norm = float(np.linalg.norm(origin))
-    if norm == 0.0 or distance(np.zeros(2)) >= BASE_CLEARANCE_M:
-        return np.zeros(2)
-    away = -origin / norm
-    with np.errstate(divide="ignore"):
-        limit = float(np.min(np.where(np.abs(away) > 0, room / np.abs(away), np.inf)))
-    for step in np.arange(1, int(limit * 1000) + 1):
-        centre = away * (step * 1e-3)
-        if distance(centre) >= BASE_CLEARANCE_M:
-            return centre
-    return away * limit
 
 
 def build_scene(scalpel: ScalpelConfig | None = None, config: SceneConfig | None = None,

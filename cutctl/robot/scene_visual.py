@@ -189,7 +189,7 @@ def _add_materials(spec: mujoco.MjSpec) -> None:
 
 
 def _add_environment(spec: mujoco.MjSpec, config: SceneConfig, skybox: bool) -> None:
-    from cutctl.robot.scene import TABLE_HALF_SIZE_M, table_centre  # (scene imports this)
+    from cutctl.robot.table import TABLE_HALF_SIZE_M, table_centre
 
     world = spec.worldbody
     for name, material in (("phantom", SKIN_MATERIAL), ("table", "table")):

@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cutctl.robot.config import load_scene_config
-from cutctl.robot.scene import BASE_CLEARANCE_M, TABLE_HALF_SIZE_M, build_scene, table_centre
+from cutctl.robot.scene import build_scene
+from cutctl.robot.table import BASE_CLEARANCE_M, TABLE_HALF_SIZE_M, table_centre
 
 HALF = np.asarray(TABLE_HALF_SIZE_M)
 
