@@ -65,6 +65,42 @@ def _wait_for(condition: object, what: str, process: subprocess.Popen[str]) -> N
         time.sleep(0.2)
 
 
+def _udp_inodes() -> set[str]:
+    """Inodes of the machine's UDP sockets (Linux: /proc/net/udp and udp6)."""
+    inodes: set[str] = set()
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            rows = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        inodes.update(row.split()[9] for row in rows if len(row.split()) > 9)
+    return inodes
+
+
+def _receives_robot_state(pid: int) -> bool:
+    """Whether process ``pid`` holds a UDP socket: libfranka's, over which the robot
+    streams its state once connected (the motion follows within a second)."""
+    udp = _udp_inodes()
+    try:
+        links = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
+    except OSError:
+        return False
+    return any(link.startswith("socket:[") and link[8:-1] in udp for link in links)
+
+
+def _wait_until_moving(process: subprocess.Popen[str]) -> None:
+    """Until the trial's process has received the robot's state for 2 s (connected,
+    configured, in its approach), or, where /proc cannot tell, 15 s after the trial's
+    plan was written (past the plan and IK, into the motion)."""
+    if not Path(f"/proc/{process.pid}/fd").is_dir():
+        time.sleep(15.0)
+        return
+    _wait_for(lambda: _receives_robot_state(process.pid), "the robot's state stream", process)
+    time.sleep(1.0)
+    _wait_for(lambda: _receives_robot_state(process.pid), "the robot's state stream", process)
+    time.sleep(1.0)
+
+
 def _records(out: Path) -> list[object]:
     path = out / JOURNAL_NAME
     return load_journal(path)[1] if path.is_file() else []
@@ -143,7 +179,7 @@ def test_ctrl_c_mid_motion_is_an_aborted_trial_outside_the_gp(
     try:
         _wait_for(lambda: any((d / "traj.npz").is_file() for d in _trial_dirs(out)),
                   "the first trial", process)
-        time.sleep(15.0)  # past the plan and IK (a few s), into the motion
+        _wait_until_moving(process)  # past the plan and IK, into the motion
         os.kill(process.pid, signal.SIGINT)
         output, _ = process.communicate(timeout=120)
     finally:
